@@ -1,0 +1,1 @@
+"""The dgail command line (Typer), a thin shell over the dgail library."""

@@ -1,0 +1,118 @@
+"""`dgail expert train|eval|export`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.table import Table
+
+from cli.main import console, expert_app, user_errors, write_json_out
+from cli.progress import epoch_progress
+
+
+@expert_app.command("train")
+@user_errors
+def expert_train(
+    env: str = typer.Option("push", "--env", help="Task: push, pick-and-place, reach, slide."),
+    epochs: int = typer.Option(100, help="Epochs; one epoch = cycles x rollouts x n-envs episodes."),
+    cycles: int = typer.Option(10, help="Cycles per epoch (collect, then update)."),
+    n_envs: int = typer.Option(16, "--n-envs", help="Parallel environments."),
+    rollouts: int = typer.Option(1, help="Rollouts of n-envs episodes per cycle."),
+    updates: int = typer.Option(40, help="DDPG updates per cycle."),
+    batch_size: int = typer.Option(1024, "--batch-size"),
+    buffer_episodes: int = typer.Option(20_000, "--buffer-episodes", help="Replay capacity."),
+    test_episodes: int = typer.Option(50, "--test-episodes", help="Monitor episodes per epoch."),
+    workers: int = typer.Option(2, help="Env worker processes (0: in this process)."),
+    seed: int = typer.Option(0),
+    out: Path = typer.Option(Path("runs"), help="Root for new run directories."),
+    run_dir: Optional[Path] = typer.Option(None, "--run-dir", help="Exact run directory to create."),
+    resume: Optional[Path] = typer.Option(None, help="Continue the run in this directory."),
+):
+    """Train a DDPG+HER expert with the env's sparse reward; resumable with --resume RUN_DIR."""
+    from dgail.algos.ddpg_her import HERConfig
+    from dgail.envs import env_id
+    from dgail.expert import train_expert
+    from dgail.training import LoopConfig
+
+    env_id(env)
+    config = HERConfig(
+        loop=LoopConfig(task=env, epochs=epochs, cycles_per_epoch=cycles, n_envs=n_envs,
+                        workers=workers, test_episodes=test_episodes, seed=seed,
+                        buffer_episodes=buffer_episodes),
+        rollouts_per_cycle=rollouts, updates_per_cycle=updates, batch_size=batch_size)
+    cycles_per_epoch = config.loop.cycles_per_epoch
+    if resume is not None:
+        from dgail.runs import RunDir
+
+        cycles_per_epoch = RunDir.open(resume).config()["loop"]["cycles_per_epoch"]
+    with epoch_progress(console, cycles_per_epoch, f"expert {env}") as callbacks:
+        run, rows = train_expert(config, out=out, run_dir=run_dir, resume=resume,
+                                 callbacks=callbacks)
+    last = rows[-1] if rows else {}
+    console.print(f"run directory: {run.path}  (epochs {len(rows)}, last success "
+                  f"{last.get('eval/success_rate', 'n/a')})")
+
+
+@expert_app.command("eval")
+@user_errors
+def expert_eval(
+    env: str = typer.Option("push", "--env"),
+    expert: str = typer.Option("builtin", help="'builtin', a checkpoint file or a run directory."),
+    episodes: int = typer.Option(1000),
+    seed: int = typer.Option(0, help="Selects the held-out task seeds."),
+    n_envs: int = typer.Option(16, "--n-envs"),
+    workers: int = typer.Option(2),
+    json_out: Optional[Path] = typer.Option(None, "--json", help="Write the result here."),
+):
+    """Success rate and steps to first success on held-out tasks."""
+    from dgail.expert import evaluate_expert
+
+    result = evaluate_expert(env, expert, episodes, seed, n_envs=n_envs, workers=workers)
+    print_eval_table(result, f"expert {env}")
+    write_json_out(result, json_out)
+
+
+def print_eval_table(result: dict, title: str) -> None:
+    table = Table(title=title)
+    for col in ("episodes", "success rate", "steps to first success", "completion time"):
+        table.add_column(col, justify="right")
+    table.add_row(str(result["episodes"]), f"{100 * result['success_rate']:.2f} %",
+                  f"{result['mean_steps_to_success']:.2f}", f"{result['completion_time']:.2f}")
+    console.print(table)
+    console.print(f"policy: {result.get('expert') or result.get('policy')}  seeds "
+                  f"{result['seed_range'][0]}..{result['seed_range'][1]} (held out)")
+
+
+@expert_app.command("export")
+@user_errors
+def expert_export(
+    run_dir: Path = typer.Argument(..., help="A finished expert run directory."),
+    out: Path = typer.Argument(..., help="Policy file to write (.safetensors)."),
+    episodes: int = typer.Option(1000, help="Held-out episodes to measure and record."),
+    force: bool = typer.Option(False, help="Overwrite an existing file."),
+):
+    """Write the run's best policy as a standalone expert, with its held-out success measured."""
+    from dgail.checkpoints import read_checkpoint, save_checkpoint
+    from dgail.errors import DgailError
+    from dgail.expert import evaluate_expert
+    from dgail.nets import Actor
+    from dgail.checkpoints import load_module
+    from dgail.runs import RunDir
+
+    run = RunDir.open(run_dir)
+    if out.exists() and not force:
+        raise DgailError(f"{out}: exists; pass --force to overwrite")
+    tensors, meta = read_checkpoint(run.best_ckpt)
+    result = evaluate_expert(meta["task"], str(run.best_ckpt), episodes)
+    print_eval_table(result, f"expert {meta['task']}")
+    actor = Actor(meta["spec"]["input_dim"] if "input_dim" in meta["spec"] else
+                  meta["spec"]["obs_dim"] + meta["spec"]["goal_dim"], meta["spec"]["action_dim"],
+                  meta["spec"]["max_action"], tuple(meta["architecture"]["hidden"]))
+    load_module(actor, tensors, "actor", run.best_ckpt)
+    meta = {k: v for k, v in meta.items() if k not in ("optimizers", "format_version")}
+    meta["measured"] = {**meta.get("measured", {}), "heldout": result}
+    meta["source_run"] = str(run.path)
+    save_checkpoint(out, meta, {"actor": actor})
+    console.print(f"wrote {out}")

@@ -1,0 +1,39 @@
+"""Rich progress for the epoch loop: a bar over cycles with the latest success rate."""
+
+from __future__ import annotations
+
+import contextlib
+
+from rich.console import Console
+from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
+                           TimeRemainingColumn)
+
+from dgail.training import Callbacks
+
+
+@contextlib.contextmanager
+def epoch_progress(console: Console, cycles_per_epoch: int, label: str):
+    progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                        TextColumn("{task.fields[status]}"), TimeElapsedColumn(),
+                        TimeRemainingColumn(), console=console, transient=False)
+    state = {}
+
+    def on_start(start_epoch: int, epochs: int):
+        state["bar"] = progress.add_task(label, total=epochs * cycles_per_epoch,
+                                         completed=start_epoch * cycles_per_epoch,
+                                         status=f"epoch {start_epoch}/{epochs}")
+
+    def on_cycle(epoch: int, cycle: int):
+        progress.advance(state["bar"])
+
+    def on_epoch(row: dict):
+        status = (f"epoch {row['epoch'] + 1} success {row['eval/success_rate']:.2f} "
+                  f"(ewma {row['eval/success_ewma']:.2f})")
+        progress.update(state["bar"], status=status)
+        progress.console.print(f"epoch {row['epoch']:>4}  episodes {row['episodes']:>7}  "
+                               f"success {row['eval/success_rate']:.3f}  "
+                               f"ewma {row['eval/success_ewma']:.3f}  "
+                               f"wall {row['time/wall_s']:.0f}s", highlight=False)
+
+    with progress:
+        yield Callbacks(on_start=on_start, on_cycle=on_cycle, on_epoch=on_epoch)

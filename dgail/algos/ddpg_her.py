@@ -1,0 +1,60 @@
+"""DDPG + HER with the environment's sparse reward (Andrychowicz et al., 2017).
+
+This is both the `ddpg-her` baseline and the recipe behind the shipped experts.
+Per cycle: `rollouts_per_cycle` x `n_envs` exploration episodes, then `updates_per_cycle` DDPG
+updates on HER-relabelled batches, then one soft target update.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dgail.envs import RewardFn
+from dgail.offpolicy import action_l2_term
+from dgail.replay import her_future_probability, sample_transitions
+from dgail.training import LoopConfig, Trainer
+
+
+@dataclass(frozen=True)
+class HERConfig:
+    loop: LoopConfig = field(default_factory=LoopConfig)
+    rollouts_per_cycle: int = 2
+    updates_per_cycle: int = 40
+    batch_size: int = 1024
+    her_k: int = 4
+    """Relabelled goals per real goal ('future' strategy): a sample is relabelled w.p. k/(k+1)."""
+    noise_eps: float = 0.2
+    random_eps: float = 0.3
+    action_l2: float = 1.0
+
+
+class DDPGHER(Trainer):
+    method = "ddpg-her"
+
+    def __init__(self, config: HERConfig, run):
+        super().__init__(config, run)
+        self.compute_reward = RewardFn(self.loop.task)
+        self.future_p = her_future_probability(config.her_k)
+        self.actor_terms = [action_l2_term(config.action_l2)] if config.action_l2 else []
+
+    def cycle(self) -> dict[str, float]:
+        cfg = self.config
+        for _ in range(cfg.rollouts_per_cycle):
+            episodes = self.collect(cfg.noise_eps, cfg.random_eps)
+            self._update_normalizers(episodes)
+        metrics = []
+        for _ in range(cfg.updates_per_cycle):
+            sample = self.replay.sample(cfg.batch_size, self.rng, self.future_p, self.compute_reward)
+            metrics.append(self.agent.update(self.agent.to_batch(sample),
+                                             actor_terms=self.actor_terms))
+        self.agent.soft_update()
+        return {f"train/{k}": float(np.mean([m[k] for m in metrics])) for k in metrics[0]}
+
+    def _update_normalizers(self, episodes) -> None:
+        """Statistics over the new episodes' transitions with HER goals, as the baselines do."""
+        n = episodes["action"].shape[0] * episodes["action"].shape[1]
+        sample = sample_transitions(episodes, episodes["action"].shape[0], n, self.rng,
+                                    self.future_p)
+        self.agent.update_normalizers(sample["obs"], sample["goal"])

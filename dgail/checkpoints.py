@@ -1,0 +1,168 @@
+"""Checkpoints: one safetensors file holding weights, with a JSON document in its header.
+
+Layout (format_version 1), documented here where it is written:
+- tensors `module/<name>/<param>`: network weights (actor, critic, targets, discriminator);
+- tensors `optim/<name>/<param index>/<key>`: optimiser state (Adam moments and step);
+- header metadata key `dgail`: JSON with format_version, kind ("policy" or "training"), task,
+  env_id, architecture, normaliser statistics, optimiser param groups, RNG states, config,
+  the command that produced it and any measured results.
+Loading reads tensors and JSON only; nothing in the file is ever unpickled or executed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import torch
+from safetensors import SafetensorError, safe_open
+from safetensors.torch import save_file
+
+from dgail.envs import TaskSpec
+from dgail.errors import DgailError
+from dgail.nets import Actor
+from dgail.normalizer import Normalizer
+
+FORMAT_VERSION = 1
+META_KEY = "dgail"
+
+
+def save_checkpoint(path: str | Path, meta: dict[str, Any],
+                    modules: dict[str, torch.nn.Module] | None = None,
+                    optimizers: dict[str, torch.optim.Optimizer] | None = None,
+                    tensors: dict[str, torch.Tensor] | None = None) -> Path:
+    """Write atomically (temp file + rename): a crash never leaves a half-written checkpoint."""
+    path = Path(path)
+    out: dict[str, torch.Tensor] = {}
+    for name, module in (modules or {}).items():
+        for key, value in module.state_dict().items():
+            out[f"module/{name}/{key}"] = value.detach().cpu().contiguous().clone()
+    optim_json = {}
+    for name, opt in (optimizers or {}).items():
+        state = opt.state_dict()
+        optim_json[name] = {"param_groups": state["param_groups"], "scalars": {}}
+        for idx, pstate in state["state"].items():
+            for key, value in pstate.items():
+                if torch.is_tensor(value):
+                    out[f"optim/{name}/{idx}/{key}"] = value.detach().cpu().contiguous().clone()
+                else:
+                    optim_json[name]["scalars"][f"{idx}/{key}"] = value
+    for key, value in (tensors or {}).items():
+        out[f"extra/{key}"] = value.detach().cpu().contiguous().clone()
+    doc = {"format_version": FORMAT_VERSION, **meta, "optimizers": optim_json}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    save_file(out, str(tmp), metadata={META_KEY: json.dumps(doc)})
+    os.replace(tmp, path)
+    return path
+
+
+def read_checkpoint(path: str | Path) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
+    """(tensors, JSON document) of a checkpoint, or a DgailError naming the file and problem."""
+    path = Path(path)
+    if not path.is_file():
+        raise DgailError(f"{path}: checkpoint file not found")
+    try:
+        with safe_open(str(path), framework="pt") as f:
+            header = f.metadata() or {}
+            tensors = {key: f.get_tensor(key) for key in f.keys()}
+    except (SafetensorError, OSError, ValueError) as exc:
+        raise DgailError(f"{path}: not a safetensors checkpoint ({exc})") from None
+    if META_KEY not in header:
+        raise DgailError(f"{path}: missing the '{META_KEY}' JSON metadata in the safetensors header")
+    try:
+        doc = json.loads(header[META_KEY])
+    except json.JSONDecodeError as exc:
+        raise DgailError(f"{path}: metadata key '{META_KEY}' is not valid JSON ({exc})") from None
+    if doc.get("format_version") != FORMAT_VERSION:
+        raise DgailError(f"{path}: format_version {doc.get('format_version')!r}, "
+                         f"expected {FORMAT_VERSION}")
+    return tensors, doc
+
+
+def load_module(module: torch.nn.Module, tensors: dict[str, torch.Tensor], name: str,
+                path: str | Path) -> None:
+    """Load `module/<name>/*` into `module`, with a one-line error on missing keys or shapes."""
+    prefix = f"module/{name}/"
+    state = {k[len(prefix):]: v for k, v in tensors.items() if k.startswith(prefix)}
+    expected = module.state_dict()
+    if not state:
+        raise DgailError(f"{path}: no weights for '{name}' (keys '{prefix}*')")
+    for key, value in expected.items():
+        if key not in state:
+            raise DgailError(f"{path}: missing tensor '{prefix}{key}'")
+        if tuple(state[key].shape) != tuple(value.shape):
+            raise DgailError(f"{path}: tensor '{prefix}{key}' has shape {tuple(state[key].shape)}, "
+                             f"expected {tuple(value.shape)}")
+    extra = set(state) - set(expected)
+    if extra:
+        raise DgailError(f"{path}: unexpected tensors for '{name}': {sorted(extra)[:3]}")
+    module.load_state_dict(state)
+
+
+def load_optimizer(opt: torch.optim.Optimizer, tensors: dict[str, torch.Tensor], doc: dict,
+                   name: str) -> None:
+    saved = doc["optimizers"][name]
+    prefix = f"optim/{name}/"
+    state: dict[int, dict[str, Any]] = {}
+    for key, value in tensors.items():
+        if key.startswith(prefix):
+            idx, sub = key[len(prefix):].split("/", 1)
+            state.setdefault(int(idx), {})[sub] = value
+    for key, value in saved["scalars"].items():
+        idx, sub = key.split("/", 1)
+        state.setdefault(int(idx), {})[sub] = value
+    opt.load_state_dict({"state": state, "param_groups": saved["param_groups"]})
+
+
+class PolicyCheckpoint:
+    """A deterministic actor with its normalisers, rebuilt from any checkpoint's JSON + weights."""
+
+    def __init__(self, path: str | Path, task: str | None = None):
+        self.path = Path(path)
+        tensors, self.meta = read_checkpoint(self.path)
+        if task is not None and self.meta.get("task") != task:
+            raise DgailError(f"{self.path}: checkpoint is for task {self.meta.get('task')!r}, "
+                             f"not {task!r}")
+        try:
+            arch = self.meta["architecture"]
+            self.spec = TaskSpec(**self.meta["spec"])
+            self.obs_norm = Normalizer.from_state_dict(self.meta["normalizers"]["obs"])
+            self.goal_norm = Normalizer.from_state_dict(self.meta["normalizers"]["goal"])
+            self.clip_obs = float(self.meta["clip_obs"])
+            hidden = tuple(arch["hidden"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise DgailError(f"{self.path}: metadata is missing or has a bad field ({exc})") from None
+        if self.obs_norm.size != self.spec.obs_dim or self.goal_norm.size != self.spec.goal_dim:
+            raise DgailError(f"{self.path}: normaliser sizes do not match the task's shapes")
+        self.actor = Actor(self.spec.input_dim, self.spec.action_dim, self.spec.max_action, hidden)
+        load_module(self.actor, tensors, "actor", self.path)
+        self.actor.eval()
+
+    @torch.no_grad()
+    def act(self, obs, goal):
+        import numpy as np
+
+        clip = self.clip_obs
+        x = np.concatenate([self.obs_norm.normalize(np.clip(obs, -clip, clip)),
+                            self.goal_norm.normalize(np.clip(goal, -clip, clip))], axis=-1)
+        return self.actor(torch.as_tensor(x)).numpy()
+
+    __call__ = act
+
+
+def policy_meta(agent, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The JSON part every checkpoint with an actor carries, so eval can rebuild the policy."""
+    from dataclasses import asdict
+
+    return {
+        "task": agent.spec.task,
+        "env_id": agent.spec.env_id,
+        "spec": asdict(agent.spec),
+        "architecture": {"actor": "mlp-relu-tanh", "hidden": list(agent.config.hidden)},
+        "clip_obs": agent.config.clip_obs,
+        "normalizers": {name: n.state_dict() for name, n in agent.normalizers().items()},
+        **(extra or {}),
+    }

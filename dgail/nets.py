@@ -1,0 +1,53 @@
+"""The three networks of the paper (section 4.2): 3 hidden layers of 256 ReLU units each."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+HIDDEN = (256, 256, 256)
+
+
+def mlp(in_dim: int, out_dim: int, hidden: tuple[int, ...] = HIDDEN) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    for width in hidden:
+        layers += [nn.Linear(in_dim, width), nn.ReLU()]
+        in_dim = width
+    layers.append(nn.Linear(in_dim, out_dim))
+    return nn.Sequential(*layers)
+
+
+class Actor(nn.Module):
+    """mu(s|g): tanh output scaled to the action bound."""
+
+    def __init__(self, input_dim: int, action_dim: int, max_action: float = 1.0, hidden=HIDDEN):
+        super().__init__()
+        self.net = mlp(input_dim, action_dim, hidden)
+        self.max_action = max_action
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.max_action * torch.tanh(self.net(x))
+
+
+class Critic(nn.Module):
+    """Q(s|g, a): linear output."""
+
+    def __init__(self, input_dim: int, action_dim: int, max_action: float = 1.0, hidden=HIDDEN):
+        super().__init__()
+        self.net = mlp(input_dim + action_dim, 1, hidden)
+        self.max_action = max_action
+
+    def forward(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return self.net(torch.cat([x, action / self.max_action], dim=-1)).squeeze(-1)
+
+
+class Discriminator(nn.Module):
+    """D(s|g, a) as a logit; D = sigmoid(logit), applied in the losses for numerical stability."""
+
+    def __init__(self, input_dim: int, action_dim: int, max_action: float = 1.0, hidden=HIDDEN):
+        super().__init__()
+        self.net = mlp(input_dim + action_dim, 1, hidden)
+        self.max_action = max_action
+
+    def forward(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return self.net(torch.cat([x, action / self.max_action], dim=-1)).squeeze(-1)

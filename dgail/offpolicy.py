@@ -1,0 +1,185 @@
+"""The one DDPG core that every off-policy method here composes.
+
+A method plugs in two things:
+- a *reward source*: `reward_fn(agent, batch) -> rewards (B,)` evaluated when a batch is sampled
+  (the env's sparse reward after HER relabelling, or a discriminator's output), and
+- *extra actor-loss terms*: `term(agent, batch, pi_action) -> (loss, metrics)` added to -zeta1*Q
+  (an action L2 penalty, DGAIL's IM loss and action loss, a behaviour-cloning loss, ...).
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import asdict, dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from dgail.envs import TaskSpec, flatten_input
+from dgail.nets import HIDDEN, Actor, Critic
+from dgail.normalizer import Normalizer
+
+Batch = dict[str, torch.Tensor]
+RewardFn = Callable[["DDPG", Batch], torch.Tensor]
+ActorTerm = Callable[["DDPG", Batch, torch.Tensor], tuple[torch.Tensor, dict[str, float]]]
+
+
+@dataclass(frozen=True)
+class DDPGConfig:
+    """DDPG hyperparameters (defaults: the HER baselines / the DGAIL paper where they agree)."""
+
+    gamma: float = 0.98
+    """Discount factor."""
+    lr_actor: float = 1e-3
+    lr_critic: float = 1e-3
+    adam_betas: tuple[float, float] = (0.9, 0.999)
+    polyak: float = 0.95
+    """Soft target update: target <- polyak * target + (1 - polyak) * main (delta = 1 - polyak)."""
+    hidden: tuple[int, ...] = HIDDEN
+    clip_obs: float = 200.0
+    """Raw observations and goals are clipped to +-clip_obs before normalising."""
+    norm_clip: float = 5.0
+    norm_eps: float = 0.01
+    target_clip: tuple[float, float] | None = None
+    """Clip TD targets to this range; None derives it: [-1/(1-gamma), 0] for the env's sparse reward."""
+
+    def resolved_target_clip(self) -> tuple[float, float]:
+        return self.target_clip if self.target_clip is not None else (-1.0 / (1.0 - self.gamma), 0.0)
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+def env_reward(agent: "DDPG", batch: Batch) -> torch.Tensor:
+    """Reward source: the (HER-relabelled) reward stored in the sampled batch."""
+    return batch["reward"]
+
+
+def action_l2_term(weight: float) -> ActorTerm:
+    """Penalty weight * mean((mu/max_action)^2), as in the HER baselines."""
+
+    def term(agent: "DDPG", batch: Batch, pi: torch.Tensor):
+        loss = weight * (pi / agent.spec.max_action).pow(2).mean()
+        return loss, {"loss/action_l2": loss.item()}
+
+    return term
+
+
+class DDPG:
+    """Actor, critic, their targets, optimisers and input normalisers for one task."""
+
+    def __init__(self, spec: TaskSpec, config: DDPGConfig = DDPGConfig(), seed: int = 0,
+                 device: str = "cpu"):
+        self.spec, self.config, self.device = spec, config, torch.device(device)
+        gen = torch.Generator().manual_seed(seed)
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(int(torch.randint(0, 2**31 - 1, (1,), generator=gen)))
+            self.actor = Actor(spec.input_dim, spec.action_dim, spec.max_action, config.hidden)
+            self.critic = Critic(spec.input_dim, spec.action_dim, spec.max_action, config.hidden)
+        self.actor.to(self.device)
+        self.critic.to(self.device)
+        self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), config.lr_actor,
+                                          betas=config.adam_betas)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), config.lr_critic,
+                                           betas=config.adam_betas)
+        self.obs_norm = Normalizer(spec.obs_dim, config.norm_eps, config.norm_clip)
+        self.goal_norm = Normalizer(spec.goal_dim, config.norm_eps, config.norm_clip)
+
+    # ------------------------------------------------------------------ inputs and acting
+    def update_normalizers(self, obs: np.ndarray, goal: np.ndarray) -> None:
+        clip = self.config.clip_obs
+        self.obs_norm.update(np.clip(obs, -clip, clip))
+        self.goal_norm.update(np.clip(goal, -clip, clip))
+
+    def preprocess(self, obs: np.ndarray, goal: np.ndarray) -> torch.Tensor:
+        """Normalised s|g as a tensor on the agent's device."""
+        clip = self.config.clip_obs
+        x = flatten_input(self.obs_norm.normalize(np.clip(obs, -clip, clip)),
+                          self.goal_norm.normalize(np.clip(goal, -clip, clip)))
+        return torch.as_tensor(x, device=self.device)
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray, goal: np.ndarray, noise_eps: float = 0.0,
+            random_eps: float = 0.0, rng: np.random.Generator | None = None) -> np.ndarray:
+        """Batched actions; with noise: Gaussian noise_eps*max_action, and with probability
+        random_eps a uniformly random action instead (the HER baselines' exploration)."""
+        action = self.actor(self.preprocess(obs, goal)).cpu().numpy()
+        if noise_eps > 0 or random_eps > 0:
+            assert rng is not None, "exploration needs an explicit rng"
+            max_a = self.spec.max_action
+            action = np.clip(action + noise_eps * max_a * rng.standard_normal(action.shape),
+                             -max_a, max_a)
+            uniform = rng.uniform(-max_a, max_a, size=action.shape)
+            pick = rng.random(action.shape[0]) < random_eps
+            action[pick] = uniform[pick]
+        return action.astype(np.float32)
+
+    def policy(self, **noise) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+        return lambda obs, goal: self.act(obs, goal, **noise)
+
+    # ------------------------------------------------------------------ learning
+    def to_batch(self, sample: dict[str, np.ndarray]) -> Batch:
+        """Tensors for an update: x, x_next (normalised s|g), action, and any extra arrays."""
+        batch = {
+            "x": self.preprocess(sample["obs"], sample["goal"]),
+            "x_next": self.preprocess(sample["obs_next"], sample["goal"]),
+            "action": torch.as_tensor(sample["action"], device=self.device),
+        }
+        for key in ("reward", "is_demo"):
+            if key in sample:
+                batch[key] = torch.as_tensor(sample[key], device=self.device)
+        return batch
+
+    def update(self, batch: Batch, reward_fn: RewardFn = env_reward,
+               actor_terms: Sequence[ActorTerm] = (), q_weight: float = 1.0,
+               actor_rows: torch.Tensor | None = None) -> dict[str, float]:
+        """One critic and one actor step. `actor_rows` (bool mask) restricts the actor loss to
+        some rows of the batch (e.g. exploration samples only)."""
+        lo, hi = self.config.resolved_target_clip()
+        with torch.no_grad():
+            reward = reward_fn(self, batch)
+            q_next = self.critic_target(batch["x_next"], self.actor_target(batch["x_next"]))
+            target = (reward + self.config.gamma * q_next).clamp(lo, hi)
+        q = self.critic(batch["x"], batch["action"])
+        critic_loss = F.mse_loss(q, target)
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_opt.step()
+
+        actor_batch = batch if actor_rows is None else {k: v[actor_rows] for k, v in batch.items()}
+        pi = self.actor(actor_batch["x"])
+        q_pi = self.critic(actor_batch["x"], pi)
+        actor_loss = -q_weight * q_pi.mean()
+        metrics = {"loss/critic": critic_loss.item(), "q/mean": q.detach().mean().item(),
+                   "reward/mean": reward.mean().item()}
+        for term in actor_terms:
+            loss, term_metrics = term(self, actor_batch, pi)
+            actor_loss = actor_loss + loss
+            metrics.update(term_metrics)
+        self.actor_opt.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        self.actor_opt.step()
+        metrics["loss/actor"] = actor_loss.item()
+        return metrics
+
+    @torch.no_grad()
+    def soft_update(self) -> None:
+        tau = 1.0 - self.config.polyak
+        for net, target in ((self.actor, self.actor_target), (self.critic, self.critic_target)):
+            for p, tp in zip(net.parameters(), target.parameters()):
+                tp.mul_(1.0 - tau).add_(p, alpha=tau)
+
+    # ------------------------------------------------------------------ state for checkpoints
+    def modules(self) -> dict[str, torch.nn.Module]:
+        return {"actor": self.actor, "critic": self.critic, "actor_target": self.actor_target,
+                "critic_target": self.critic_target}
+
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        return {"actor": self.actor_opt, "critic": self.critic_opt}
+
+    def normalizers(self) -> dict[str, Normalizer]:
+        return {"obs": self.obs_norm, "goal": self.goal_norm}

@@ -1,0 +1,220 @@
+"""The epoch loop every method shares: collect, learn, evaluate, log, checkpoint, resume.
+
+A method subclasses `Trainer` and writes only what makes it itself: `cycle()` (collect episodes
+and run its updates) plus what it keeps beyond the DDPG agent (`extra_state`/`restore_extra`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import torch
+
+from dgail import __version__
+from dgail.checkpoints import (PolicyCheckpoint, load_module, load_optimizer, policy_meta,
+                               read_checkpoint, save_checkpoint)
+from dgail.envs import EPISODE_STEPS, VecEnv, rollout, task_seeds, task_spec
+from dgail.errors import DgailError
+from dgail.evaluation import ewma, success_stats
+from dgail.offpolicy import DDPG, DDPGConfig
+from dgail.replay import EpisodeReplay
+from dgail.runs import RunDir, restore_rng, rng_state
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """What every method's run shares."""
+
+    task: str = "push"
+    epochs: int = 50
+    cycles_per_epoch: int = 10
+    n_envs: int = 8
+    """Parallel environments; each rollout collects one episode in each."""
+    workers: int = 2
+    """Processes stepping the environments (0: in the training process)."""
+    test_episodes: int = 100
+    """Deterministic evaluation episodes per epoch, on fresh 'monitor' seeds."""
+    seed: int = 0
+    buffer_episodes: int = 20_000
+    ewma_beta: float = 0.9
+    device: str = "cpu"
+    ddpg: DDPGConfig = field(default_factory=DDPGConfig)
+
+
+class NonFiniteLoss(DgailError):
+    pass
+
+
+@dataclass
+class Callbacks:
+    on_start: Callable[[int, int], None] = lambda start_epoch, epochs: None
+    on_cycle: Callable[[int, int], None] = lambda epoch, cycle: None
+    on_epoch: Callable[[dict], None] = lambda row: None
+
+
+class Trainer:
+    method = "base"
+
+    def __init__(self, config, run: RunDir):
+        self.config, self.run = config, run
+        loop: LoopConfig = config.loop
+        self.loop = loop
+        self.spec = task_spec(loop.task)
+        torch.manual_seed(loop.seed)
+        self.agent = DDPG(self.spec, loop.ddpg, seed=loop.seed, device=loop.device)
+        self.rng = np.random.default_rng(loop.seed)
+        self.replay = EpisodeReplay(loop.buffer_episodes, EPISODE_STEPS, {
+            "observation": self.spec.obs_dim, "achieved_goal": self.spec.goal_dim,
+            "desired_goal": self.spec.goal_dim, "action": self.spec.action_dim})
+        self.epoch = 0
+        self.episodes = 0
+        self.wall_time = 0.0
+        self.ewma_success: float | None = None
+        self.best_success = -1.0
+        self._new_episodes: list[dict[str, np.ndarray]] = []
+        self.venv: VecEnv | None = None
+
+    # ---------------------------------------------------------------- for subclasses
+    def cycle(self) -> dict[str, float]:
+        raise NotImplementedError
+
+    def extra_state(self) -> tuple[dict, dict, dict]:
+        """(modules, optimizers, json) a method keeps besides the DDPG agent."""
+        return {}, {}, {}
+
+    def restore_extra(self, tensors: dict, doc: dict) -> None:
+        pass
+
+    # ---------------------------------------------------------------- shared helpers
+    def collect(self, noise_eps: float, random_eps: float) -> dict[str, np.ndarray]:
+        """One exploration episode per env, stored in the replay; returns the episodes."""
+        seeds = task_seeds("train", self.loop.seed, self.loop.n_envs, start=self.episodes)
+        policy = self.agent.policy(noise_eps=noise_eps, random_eps=random_eps, rng=self.rng)
+        episodes = rollout(self.venv, policy, seeds)
+        self.replay.store(episodes)
+        self.episodes += len(seeds)
+        self._new_episodes.append({k: episodes[k] for k in self.replay.data})
+        return episodes
+
+    def evaluate(self) -> dict[str, float]:
+        n = self.loop.test_episodes
+        seeds = task_seeds("monitor", self.loop.seed, n, start=self.epoch * n)
+        stats = evaluate_policy(self.venv, self.agent.policy(), seeds)
+        return {"eval/success_rate": stats["success_rate"],
+                "eval/steps_to_success": stats["mean_steps_to_success"]}
+
+    # ---------------------------------------------------------------- the loop
+    def train(self, callbacks: Callbacks = Callbacks()) -> list[dict]:
+        loop = self.loop
+        self.run.truncate_metrics(self.epoch)
+        self.run.tensorboard(purge_step=self.epoch)
+        self.venv = VecEnv(loop.task, loop.n_envs, workers=loop.workers)
+        callbacks.on_start(self.epoch, loop.epochs)
+        try:
+            while self.epoch < loop.epochs:
+                start = time.perf_counter()
+                cycle_metrics = []
+                for c in range(loop.cycles_per_epoch):
+                    cycle_metrics.append(self.cycle())
+                    callbacks.on_cycle(self.epoch, c)
+                row = {"epoch": self.epoch, "episodes": self.episodes,
+                       "env_steps": self.episodes * EPISODE_STEPS}
+                row.update(_mean_metrics(cycle_metrics))
+                row.update(self.evaluate())
+                success = row["eval/success_rate"]
+                self.ewma_success = success if self.ewma_success is None else ewma(
+                    self.ewma_success, success, loop.ewma_beta)
+                row["eval/success_ewma"] = self.ewma_success
+                self.wall_time += time.perf_counter() - start
+                row["time/wall_s"] = self.wall_time
+                bad = [k for k, v in row.items() if isinstance(v, float) and not math.isfinite(v)
+                       and not k.startswith("eval/")]
+                if bad:
+                    raise NonFiniteLoss(f"non-finite {', '.join(bad)} in epoch {self.epoch}; "
+                                        f"stopped; {self.run.last_ckpt} holds the last good epoch")
+                self.epoch += 1
+                self._persist(success)
+                self.run.append_metrics(row)
+                callbacks.on_epoch(row)
+        finally:
+            self.venv.close()
+            self.run.close()
+        return self.run.metrics()
+
+    # ---------------------------------------------------------------- checkpoints
+    def _meta(self, kind: str) -> dict[str, Any]:
+        return policy_meta(self.agent, {
+            "kind": kind, "method": self.method, "dgail_version": __version__,
+            "config": config_to_json(self.config), "epoch": self.epoch,
+            "episodes": self.episodes, "command": self.run.config().get("command"),
+        })
+
+    def _persist(self, success: float) -> None:
+        self.run.save_replay_chunk(self.epoch - 1, _concat(self._new_episodes))
+        self._new_episodes = []
+        modules, optimizers, extra_json = self.extra_state()
+        meta = self._meta("training")
+        meta.update({"wall_time": self.wall_time, "ewma_success": self.ewma_success,
+                     "best_success": max(self.best_success, success),
+                     "replay_total": self.replay.total_stored, "rng": rng_state(self.rng),
+                     "extra": extra_json})
+        save_checkpoint(self.run.last_ckpt, meta, {**self.agent.modules(), **modules},
+                        {**self.agent.optimizers(), **optimizers})
+        if success > self.best_success:
+            self.best_success = success
+            best = self._meta("policy")
+            best["measured"] = {"monitor_success_rate": success, "epoch": self.epoch - 1}
+            save_checkpoint(self.run.best_ckpt, best, {"actor": self.agent.actor})
+        self.run.prune_replay_chunks(self.epoch, self.loop.buffer_episodes)
+
+    def resume(self) -> None:
+        tensors, doc = read_checkpoint(self.run.last_ckpt)
+        for name, module in self.agent.modules().items():
+            load_module(module, tensors, name, self.run.last_ckpt)
+        for name, opt in self.agent.optimizers().items():
+            load_optimizer(opt, tensors, doc, name)
+        for name, norm in self.agent.normalizers().items():
+            norm.load_state_dict(doc["normalizers"][name])
+        self.epoch, self.episodes = int(doc["epoch"]), int(doc["episodes"])
+        self.wall_time, self.ewma_success = float(doc["wall_time"]), doc["ewma_success"]
+        self.best_success = float(doc["best_success"])
+        self.rng = restore_rng(doc["rng"])
+        chunks = self.run.load_replay_chunks(self.epoch, self.loop.buffer_episodes)
+        n = sum(len(c["action"]) for c in chunks)
+        self.replay.total_stored = int(doc["replay_total"]) - n
+        for chunk in chunks:
+            self.replay.store(chunk)
+        self.restore_extra(tensors, doc)
+
+
+def evaluate_policy(venv: VecEnv, policy, seeds: np.ndarray) -> dict[str, float]:
+    """Success statistics of `policy` on the tasks of `seeds`, batched over the envs of venv."""
+    finals = []
+    for i in range(0, len(seeds), venv.n_envs):
+        chunk = seeds[i:i + venv.n_envs]
+        padded = np.concatenate([chunk, np.full(venv.n_envs - len(chunk), chunk[-1])])
+        episodes = rollout(venv, policy, padded)
+        finals.append(episodes["is_success"][: len(chunk)])
+    return success_stats(np.concatenate(finals))
+
+
+def _mean_metrics(rows: list[dict[str, float]]) -> dict[str, float]:
+    keys = {k for r in rows for k in r}
+    return {k: float(np.mean([r[k] for r in rows if k in r])) for k in sorted(keys)}
+
+
+def _concat(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def config_to_json(config) -> dict:
+    return asdict(config)
+
+
+def load_policy(path: str | Path, task: str | None = None) -> PolicyCheckpoint:
+    return PolicyCheckpoint(path, task)
