@@ -8,13 +8,14 @@ from typing import Optional
 import typer
 from rich.table import Table
 
-from cli.main import console, expert_app, user_errors, write_json_out
+from cli.main import console, expert_app, invoked_command, user_errors, write_json_out
 from cli.progress import epoch_progress
 
 
 @expert_app.command("train")
 @user_errors
 def expert_train(
+    ctx: typer.Context,
     env: str = typer.Option("push", "--env", help="Task: push, pick-and-place, reach, slide."),
     epochs: int = typer.Option(100, help="Epochs; one epoch = cycles x rollouts x n-envs episodes."),
     cycles: int = typer.Option(10, help="Cycles per epoch (collect, then update)."),
@@ -49,7 +50,7 @@ def expert_train(
         cycles_per_epoch = RunDir.open(resume).config()["loop"]["cycles_per_epoch"]
     with epoch_progress(console, cycles_per_epoch, f"expert {env}") as callbacks:
         run, rows = train_expert(config, out=out, run_dir=run_dir, resume=resume,
-                                 callbacks=callbacks)
+                                 callbacks=callbacks, command=invoked_command(ctx))
     last = rows[-1] if rows else {}
     console.print(f"run directory: {run.path}  (epochs {len(rows)}, last success "
                   f"{last.get('eval/success_rate', 'n/a')})")

@@ -36,6 +36,17 @@ def user_errors(fn):
     return wrapper
 
 
+def invoked_command(ctx: typer.Context) -> str:
+    """The running command with every option spelled out, e.g. for a run's config.json."""
+    words = ["dgail", *ctx.command_path.split()[1:]]
+    for name, value in ctx.params.items():
+        if value is None or value is False:
+            continue
+        flag = "--" + name.replace("_", "-")
+        words += [flag] if value is True else [flag, str(value)]
+    return " ".join(words)
+
+
 def write_json_out(doc: dict, path: Optional[Path]) -> None:
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -65,7 +65,7 @@ class RunDir:
         self._tb = None
 
     @classmethod
-    def create(cls, path: str | Path, config: dict) -> "RunDir":
+    def create(cls, path: str | Path, config: dict, command: str | None = None) -> "RunDir":
         run = cls(path)
         if run.config_path.exists():
             raise DgailError(f"{run.path}: already holds a run; use --resume {run.path} to continue "
@@ -73,7 +73,7 @@ class RunDir:
         run.path.mkdir(parents=True, exist_ok=True)
         run.ckpt_dir.mkdir(exist_ok=True)
         run.replay_dir.mkdir(exist_ok=True)
-        write_json(run.config_path, {**config, "command": " ".join(sys.argv)})
+        write_json(run.config_path, {**config, "command": command or " ".join(sys.argv)})
         return run
 
     @classmethod

@@ -137,9 +137,11 @@ class Trainer:
                 if bad:
                     raise NonFiniteLoss(f"non-finite {', '.join(bad)} in epoch {self.epoch}; "
                                         f"stopped; {self.run.last_ckpt} holds the last good epoch")
+                # metrics first, checkpoint second: a kill in between leaves a row past the
+                # checkpoint, which resume drops and recomputes (never a lost epoch).
+                self.run.append_metrics(row)
                 self.epoch += 1
                 self._persist(success)
-                self.run.append_metrics(row)
                 callbacks.on_epoch(row)
         finally:
             self.venv.close()

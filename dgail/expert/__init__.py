@@ -38,7 +38,8 @@ def load_expert(task: str, expert: str = "builtin") -> PolicyCheckpoint:
 
 
 def train_expert(config: HERConfig, out: str | Path = "runs", run_dir: str | Path | None = None,
-                 resume: str | Path | None = None, callbacks: Callbacks = Callbacks()):
+                 resume: str | Path | None = None, callbacks: Callbacks = Callbacks(),
+                 command: str | None = None):
     """Train a DDPG+HER expert; returns (run directory, metrics rows)."""
     if resume is not None:
         run = RunDir.open(resume)
@@ -51,7 +52,7 @@ def train_expert(config: HERConfig, out: str | Path = "runs", run_dir: str | Pat
             trainer.resume()
     else:
         path = run_dir or new_run_dir(out, "expert", config.loop.task, config.loop.seed)
-        run = RunDir.create(path, config_to_json(config))
+        run = RunDir.create(path, config_to_json(config), command)
         trainer = DDPGHER(config, run)
     rows = trainer.train(callbacks)
     return run, rows

@@ -1,0 +1,59 @@
+import numpy as np
+import pytest
+
+from dgail.envs import (SEED_RANGES, VecEnv, eef_position, flatten_input, rollout, task_seeds,
+                        task_spec)
+
+
+def test_push_shapes():
+    spec = task_spec("push")
+    assert (spec.obs_dim, spec.goal_dim, spec.action_dim, spec.input_dim) == (25, 3, 4, 28)
+    assert spec.env_id == "FetchPush-v4"
+    assert task_spec("pick-and-place").env_id == "FetchPickAndPlace-v4"
+
+
+def test_unknown_task_lists_valid_ones(cli):
+    result = cli("expert", "train", "--env", "pushh")
+    assert result.exit_code == 2
+    for name in ("push", "pick-and-place", "reach", "slide"):
+        assert name in result.output
+
+
+def test_seed_ranges_are_disjoint():
+    ranges = sorted(SEED_RANGES.values())
+    assert all(a[1] <= b[0] for a, b in zip(ranges, ranges[1:]))
+    seeds = task_seeds("heldout", 3, 1000)
+    lo, hi = SEED_RANGES["heldout"]
+    assert len(set(seeds)) == 1000 and seeds.min() >= lo and seeds.max() < hi
+    np.testing.assert_array_equal(task_seeds("heldout", 3, 10), seeds[:10])
+
+
+def test_same_seed_same_task_and_workers_match_in_process():
+    seeds = np.array([11, 12, 11, 13])
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, size=(50, 4, 4)).astype(np.float32)
+    step = iter(range(50))
+    results = []
+    for workers in (0, 2):
+        step = iter(range(50))
+        with VecEnv("push", 4, workers=workers) as venv:
+            results.append(rollout(venv, lambda o, g: actions[next(step)], seeds))
+    a, b = results
+    # same reset seed -> same object and goal
+    np.testing.assert_array_equal(a["desired_goal"][0, 0], a["desired_goal"][2, 0])
+    np.testing.assert_array_equal(a["achieved_goal"][0, 0], a["achieved_goal"][2, 0])
+    assert not np.allclose(a["desired_goal"][0, 0], a["desired_goal"][1, 0])
+    for key in ("observation", "achieved_goal", "desired_goal", "is_success", "env_reward"):
+        np.testing.assert_array_equal(a[key], b[key])
+    assert a["observation"].shape == (4, 51, 25) and a["action"].shape == (4, 50, 4)
+    x = flatten_input(a["observation"][:, 0], a["desired_goal"][:, 0])
+    assert x.shape == (4, 28)
+    np.testing.assert_array_equal(eef_position(a["observation"])[..., 0, :],
+                                  a["observation"][:, 0, :3])
+    # the gripper moved under random actions, so observation[:3] really is a position
+    assert np.linalg.norm(a["observation"][0, -1, :3] - a["observation"][0, 0, :3]) > 0.01
+
+
+def test_vecenv_rejects_wrong_number_of_seeds():
+    with VecEnv("push", 2, workers=0) as venv, pytest.raises(ValueError):
+        venv.reset(np.array([1, 2, 3]))

@@ -1,0 +1,84 @@
+"""A real (tiny) expert training through the CLI: run directory, resume, kill-and-resume."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from dgail.checkpoints import read_checkpoint
+
+TINY = ["--cycles", "2", "--n-envs", "2", "--rollouts", "1", "--updates", "3",
+        "--batch-size", "64", "--test-episodes", "2", "--buffer-episodes", "100"]
+
+
+def rows(run):
+    with open(run / "metrics.csv") as f:
+        return list(csv.DictReader(f))
+
+
+def strip_wall(rs):
+    return [{k: v for k, v in r.items() if k != "time/wall_s"} for r in rs]
+
+
+def test_two_cycle_run_writes_a_valid_run_directory_and_resumes(tmp_path, cli):
+    run = tmp_path / "run"
+    result = cli("expert", "train", "--env", "push", "--epochs", "1", *TINY, "--run-dir", run)
+    assert result.exit_code == 0, result.output
+    config = json.loads((run / "config.json").read_text())
+    assert config["loop"]["task"] == "push" and config["loop"]["cycles_per_epoch"] == 2
+    assert "expert train" in config["command"]
+    (row,) = rows(run)
+    assert row["epoch"] == "0" and int(row["episodes"]) == 4 and int(row["env_steps"]) == 200
+    for key in ("eval/success_rate", "train/loss/critic", "train/loss/actor", "time/wall_s"):
+        assert key in row
+    assert list((run / "tb").glob("events.out.tfevents.*"))
+    _, meta = read_checkpoint(run / "checkpoints" / "last.safetensors")
+    assert meta["epoch"] == 1 and meta["task"] == "push"
+
+    result = cli("expert", "train", "--epochs", "2", "--resume", run)
+    assert result.exit_code == 0, result.output
+    assert [r["epoch"] for r in rows(run)] == ["0", "1"]
+    assert rows(run)[1]["episodes"] == "8"
+
+    # resuming continues exactly where a straight run would have gone
+    straight = tmp_path / "straight"
+    assert cli("expert", "train", "--epochs", "2", *TINY, "--run-dir", straight).exit_code == 0
+    assert strip_wall(rows(straight)) == strip_wall(rows(run))
+
+
+def test_existing_run_directory_is_not_overwritten(tmp_path, cli):
+    run = tmp_path / "run"
+    assert cli("expert", "train", "--epochs", "1", *TINY, "--run-dir", run).exit_code == 0
+    before = (run / "metrics.csv").read_text()
+    result = cli("expert", "train", "--epochs", "1", *TINY, "--run-dir", run)
+    assert result.exit_code == 2 and "--resume" in result.output
+    assert (run / "metrics.csv").read_text() == before
+
+
+@pytest.mark.slow
+def test_sigkill_mid_run_then_resume_loses_and_duplicates_nothing(tmp_path):
+    run = tmp_path / "run"
+    cmd = [sys.executable, "-m", "dgail", "expert", "train", "--epochs", "6", *TINY,
+           "--run-dir", str(run)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if (run / "metrics.csv").exists() and len(rows(run)) >= 2:
+            break
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done = len(rows(run))
+    assert 2 <= done < 6
+    subprocess.run([sys.executable, "-m", "dgail", "expert", "train", "--epochs", "6",
+                    "--resume", str(run)], check=True, capture_output=True)
+    assert [int(r["epoch"]) for r in rows(run)] == list(range(6))
+    episodes = [int(r["episodes"]) for r in rows(run)]
+    assert episodes == [4 * (i + 1) for i in range(6)]

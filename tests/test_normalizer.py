@@ -1,0 +1,35 @@
+import numpy as np
+
+from dgail.normalizer import Normalizer
+
+
+def test_mean_std_match_numpy_over_several_updates():
+    rng = np.random.default_rng(0)
+    data = rng.normal(3.0, 2.0, size=(1000, 4)) * np.array([1, 10, 0.1, 1])
+    norm = Normalizer(4, eps=1e-2, clip=5)
+    for part in np.array_split(data, 7):
+        norm.update(part)
+    np.testing.assert_allclose(norm.mean, data.mean(0), rtol=1e-5)
+    np.testing.assert_allclose(norm.std, data.std(0), rtol=1e-4)
+    z = norm.normalize(data)
+    np.testing.assert_allclose(z.mean(0), 0, atol=1e-4)
+    np.testing.assert_allclose(z.std(0), 1, atol=1e-3)
+
+
+def test_clipping_and_std_floor():
+    norm = Normalizer(2, eps=0.5, clip=2.0)
+    norm.update(np.array([[1.0, 0.0], [1.0, 10.0]]))
+    assert norm.std[0] == np.float32(0.5)  # constant column: std floored at eps
+    out = norm.normalize(np.array([[100.0, -100.0]]))
+    np.testing.assert_array_equal(out, [[2.0, -2.0]])
+
+
+def test_state_dict_round_trip():
+    norm = Normalizer(3)
+    norm.update(np.arange(30.0).reshape(10, 3))
+    clone = Normalizer.from_state_dict(norm.state_dict())
+    x = np.random.default_rng(1).normal(size=(5, 3))
+    np.testing.assert_array_equal(clone.normalize(x), norm.normalize(x))
+    clone.update(x)
+    norm.update(x)
+    np.testing.assert_array_equal(clone.mean, norm.mean)
