@@ -26,6 +26,8 @@ def expert_train(
     buffer_episodes: int = typer.Option(20_000, "--buffer-episodes", help="Replay capacity."),
     test_episodes: int = typer.Option(50, "--test-episodes", help="Monitor episodes per epoch."),
     workers: int = typer.Option(2, help="Env worker processes (0: in this process)."),
+    matmul_dtype: str = typer.Option("float32", "--matmul-dtype",
+                                     help="float32, or bfloat16 (autocast; fast with AMX)."),
     seed: int = typer.Option(0),
     out: Path = typer.Option(Path("runs"), help="Root for new run directories."),
     run_dir: Optional[Path] = typer.Option(None, "--run-dir", help="Exact run directory to create."),
@@ -35,13 +37,15 @@ def expert_train(
     from dgail.algos.ddpg_her import HERConfig
     from dgail.envs import env_id
     from dgail.expert import train_expert
+    from dgail.offpolicy import DDPGConfig
     from dgail.training import LoopConfig
 
     env_id(env)
     config = HERConfig(
         loop=LoopConfig(task=env, epochs=epochs, cycles_per_epoch=cycles, n_envs=n_envs,
                         workers=workers, test_episodes=test_episodes, seed=seed,
-                        buffer_episodes=buffer_episodes),
+                        buffer_episodes=buffer_episodes,
+                        ddpg=DDPGConfig(matmul_dtype=matmul_dtype)),
         rollouts_per_cycle=rollouts, updates_per_cycle=updates, batch_size=batch_size)
     cycles_per_epoch = config.loop.cycles_per_epoch
     if resume is not None:

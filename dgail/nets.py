@@ -17,6 +17,15 @@ def mlp(in_dim: int, out_dim: int, hidden: tuple[int, ...] = HIDDEN) -> nn.Seque
     return nn.Sequential(*layers)
 
 
+def run_mlp(net: nn.Sequential, x: torch.Tensor) -> torch.Tensor:
+    """Hidden layers under whatever autocast is active; the output layer always in float32
+    (so Q-values and logits keep full precision when the matmuls run in bfloat16)."""
+    for layer in net[:-1]:
+        x = layer(x)
+    with torch.autocast(x.device.type, enabled=False):
+        return net[-1](x.float())
+
+
 class Actor(nn.Module):
     """mu(s|g): tanh output scaled to the action bound."""
 
@@ -26,7 +35,7 @@ class Actor(nn.Module):
         self.max_action = max_action
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.max_action * torch.tanh(self.net(x))
+        return self.max_action * torch.tanh(run_mlp(self.net, x))
 
 
 class Critic(nn.Module):
@@ -38,7 +47,7 @@ class Critic(nn.Module):
         self.max_action = max_action
 
     def forward(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        return self.net(torch.cat([x, action / self.max_action], dim=-1)).squeeze(-1)
+        return run_mlp(self.net, torch.cat([x, action / self.max_action], dim=-1)).squeeze(-1)
 
 
 class Discriminator(nn.Module):
@@ -50,4 +59,4 @@ class Discriminator(nn.Module):
         self.max_action = max_action
 
     def forward(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        return self.net(torch.cat([x, action / self.max_action], dim=-1)).squeeze(-1)
+        return run_mlp(self.net, torch.cat([x, action / self.max_action], dim=-1)).squeeze(-1)

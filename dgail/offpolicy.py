@@ -18,6 +18,7 @@ import torch
 import torch.nn.functional as F
 
 from dgail.envs import TaskSpec, flatten_input
+from dgail.errors import DgailError
 from dgail.nets import HIDDEN, Actor, Critic
 from dgail.normalizer import Normalizer
 
@@ -42,8 +43,17 @@ class DDPGConfig:
     """Raw observations and goals are clipped to +-clip_obs before normalising."""
     norm_clip: float = 5.0
     norm_eps: float = 0.01
+    matmul_dtype: str = "float32"
+    """'bfloat16' runs the updates' hidden layers under CPU autocast (fast on CPUs with AMX);
+    weights, optimiser state, outputs and losses stay float32. Acting is always float32."""
     target_clip: tuple[float, float] | None = None
     """Clip TD targets to this range; None derives it: [-1/(1-gamma), 0] for the env's sparse reward."""
+
+    def __post_init__(self):
+        if self.matmul_dtype not in ("float32", "bfloat16"):
+            raise DgailError(f"matmul_dtype must be 'float32' or 'bfloat16', not {self.matmul_dtype!r}")
+        if not 0.0 <= self.gamma < 1.0:
+            raise DgailError(f"gamma must be in [0, 1), not {self.gamma}")
 
     def resolved_target_clip(self) -> tuple[float, float]:
         return self.target_clip if self.target_clip is not None else (-1.0 / (1.0 - self.gamma), 0.0)
@@ -134,32 +144,39 @@ class DDPG:
                 batch[key] = torch.as_tensor(sample[key], device=self.device)
         return batch
 
+    def autocast(self):
+        """Context for update-time forward passes (a no-op in float32)."""
+        return torch.autocast(self.device.type, dtype=torch.bfloat16,
+                              enabled=self.config.matmul_dtype == "bfloat16")
+
     def update(self, batch: Batch, reward_fn: RewardFn = env_reward,
                actor_terms: Sequence[ActorTerm] = (), q_weight: float = 1.0,
                actor_rows: torch.Tensor | None = None) -> dict[str, float]:
         """One critic and one actor step. `actor_rows` (bool mask) restricts the actor loss to
         some rows of the batch (e.g. exploration samples only)."""
         lo, hi = self.config.resolved_target_clip()
-        with torch.no_grad():
-            reward = reward_fn(self, batch)
+        with torch.no_grad(), self.autocast():
+            reward = reward_fn(self, batch).float()
             q_next = self.critic_target(batch["x_next"], self.actor_target(batch["x_next"]))
             target = (reward + self.config.gamma * q_next).clamp(lo, hi)
-        q = self.critic(batch["x"], batch["action"])
+        with self.autocast():
+            q = self.critic(batch["x"], batch["action"])
         critic_loss = F.mse_loss(q, target)
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
         self.critic_opt.step()
 
         actor_batch = batch if actor_rows is None else {k: v[actor_rows] for k, v in batch.items()}
-        pi = self.actor(actor_batch["x"])
-        q_pi = self.critic(actor_batch["x"], pi)
-        actor_loss = -q_weight * q_pi.mean()
         metrics = {"loss/critic": critic_loss.item(), "q/mean": q.detach().mean().item(),
                    "reward/mean": reward.mean().item()}
-        for term in actor_terms:
-            loss, term_metrics = term(self, actor_batch, pi)
-            actor_loss = actor_loss + loss
-            metrics.update(term_metrics)
+        with self.autocast():
+            pi = self.actor(actor_batch["x"])
+            q_pi = self.critic(actor_batch["x"], pi)
+            actor_loss = -q_weight * q_pi.mean()
+            for term in actor_terms:
+                loss, term_metrics = term(self, actor_batch, pi)
+                actor_loss = actor_loss + loss
+                metrics.update(term_metrics)
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
         self.actor_opt.step()

@@ -1,0 +1,136 @@
+"""Core speed benchmark (run by hand on an idle machine; prints ratios measured in this run).
+
+    .venv/bin/python bench/bench_core.py [--sb3-steps 3000] [--cycles 3]
+
+1. raw env steps/s: one FetchPush env in this process, random actions;
+2. rollout collection steps/s: VecEnv (16 envs, 2 worker processes) with the DDPG actor + noise;
+3. DDPG update time at batch 256 and 1024;
+4. expert-training throughput (env steps/s) against Stable-Baselines3 DDPG + HerReplayBuffer at
+   equal work: batch 256, 3x256 networks, one update per env step, HER future k=4.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+
+import numpy as np
+import torch
+
+from dgail.algos.ddpg_her import DDPGHER, HERConfig
+from dgail.envs import VecEnv, make_env, rollout, task_seeds, task_spec
+from dgail.offpolicy import DDPG
+from dgail.runs import RunDir
+from dgail.training import LoopConfig, config_to_json
+
+
+def raw_env_rate(steps: int = 3000) -> float:
+    env = make_env("push")
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    start = time.perf_counter()
+    for i in range(steps):
+        _, _, _, truncated, _ = env.step(rng.uniform(-1, 1, 4).astype(np.float32))
+        if truncated:
+            env.reset(seed=i)
+    return steps / (time.perf_counter() - start)
+
+
+def rollout_rate(n_envs: int = 16, workers: int = 2, rollouts: int = 4) -> float:
+    agent = DDPG(task_spec("push"))
+    rng = np.random.default_rng(0)
+    policy = agent.policy(noise_eps=0.2, random_eps=0.3, rng=rng)
+    with VecEnv("push", n_envs, workers=workers) as venv:
+        rollout(venv, policy, task_seeds("train", 0, n_envs))
+        start = time.perf_counter()
+        for i in range(rollouts):
+            rollout(venv, policy, task_seeds("train", 0, n_envs, start=(i + 1) * n_envs))
+        return rollouts * n_envs * 50 / (time.perf_counter() - start)
+
+
+def update_ms(batch: int, reps: int = 50) -> float:
+    agent = DDPG(task_spec("push"))
+    rng = np.random.default_rng(0)
+    sample = {"obs": rng.normal(size=(batch, 25)), "obs_next": rng.normal(size=(batch, 25)),
+              "goal": rng.normal(size=(batch, 3)), "action": rng.uniform(-1, 1, (batch, 4)),
+              "reward": -np.ones(batch)}
+    sample = {k: v.astype(np.float32) for k, v in sample.items()}
+    for _ in range(5):
+        agent.update(agent.to_batch(sample))
+    start = time.perf_counter()
+    for _ in range(reps):
+        agent.update(agent.to_batch(sample))
+    return (time.perf_counter() - start) / reps * 1e3
+
+
+def ours_throughput(cycles: int, n_envs: int = 16) -> float:
+    """Env steps/s of DDPGHER at one update of batch 256 per env step."""
+    steps_per_cycle = n_envs * 50
+    config = HERConfig(loop=LoopConfig(task="push", n_envs=n_envs, workers=2, seed=0),
+                       rollouts_per_cycle=1, updates_per_cycle=steps_per_cycle, batch_size=256)
+    with tempfile.TemporaryDirectory() as tmp:
+        trainer = DDPGHER(config, RunDir.create(f"{tmp}/run", config_to_json(config)))
+        trainer.venv = VecEnv("push", n_envs, workers=2)
+        try:
+            trainer.cycle()  # warm-up (first cycle also fills the buffer)
+            start = time.perf_counter()
+            for _ in range(cycles):
+                trainer.cycle()
+            elapsed = time.perf_counter() - start
+        finally:
+            trainer.venv.close()
+    return cycles * steps_per_cycle / elapsed
+
+
+def sb3_throughput(steps: int, learning_starts: int = 500) -> float:
+    from stable_baselines3 import DDPG as SB3DDPG
+    from stable_baselines3 import HerReplayBuffer
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Clock(BaseCallback):
+        def __init__(self):
+            super().__init__()
+            self.t0 = None
+
+        def _on_step(self):
+            if self.num_timesteps == learning_starts + 1:
+                self.t0 = time.perf_counter()
+            return True
+
+    env = make_env("push")
+    model = SB3DDPG("MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer,
+                    replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
+                    batch_size=256, learning_starts=learning_starts, train_freq=1,
+                    gradient_steps=1, gamma=0.98, tau=0.05, learning_rate=1e-3,
+                    policy_kwargs=dict(net_arch=[256, 256, 256]), seed=0, device="cpu")
+    clock = Clock()
+    model.learn(total_timesteps=learning_starts + steps, callback=clock)
+    return steps / (time.perf_counter() - clock.t0)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--sb3-steps", type=int, default=3000)
+    parser.add_argument("--cycles", type=int, default=3)
+    args = parser.parse_args()
+    torch.set_num_threads(2)
+    raw = raw_env_rate()
+    print(f"raw env (1 process, random actions):   {raw:8.0f} steps/s")
+    coll = rollout_rate()
+    print(f"rollout collection (16 envs, 2 procs): {coll:8.0f} steps/s  = {coll / raw:.2f}x raw")
+    for batch in (256, 1024):
+        print(f"DDPG update, batch {batch:4d}:            {update_ms(batch):8.2f} ms")
+    ours = ours_throughput(args.cycles)
+    print(f"dgail DDPG+HER, 1 update/step, b=256:  {ours:8.1f} env steps/s")
+    try:
+        sb3 = sb3_throughput(args.sb3_steps)
+    except ImportError:
+        print("stable-baselines3 not installed: pip install -e '.[bench]'")
+        return
+    print(f"SB3 DDPG+HER,  1 update/step, b=256:  {sb3:8.1f} env steps/s")
+    print(f"ratio dgail / SB3 at equal work:       {ours / sb3:8.2f}x  (target >= 3x)")
+
+
+if __name__ == "__main__":
+    main()
