@@ -20,6 +20,8 @@ app = typer.Typer(no_args_is_help=False, add_completion=False, pretty_exceptions
                   help="Deterministic generative adversarial imitation learning on Fetch tasks.")
 expert_app = typer.Typer(no_args_is_help=True, help="Train, evaluate and load DDPG+HER experts.")
 app.add_typer(expert_app, name="expert")
+demos_app = typer.Typer(no_args_is_help=True, help="Record, inspect, validate and export demos.")
+app.add_typer(demos_app, name="demos")
 
 
 def user_errors(fn):
@@ -55,7 +57,7 @@ def write_json_out(doc: dict, path: Optional[Path]) -> None:
 
 
 # ------------------------------------------------------------------------------ expert
-from cli import expert_cmds  # noqa: E402,F401  (registers the expert commands)
+from cli import demos_cmds, expert_cmds  # noqa: E402,F401  (register the subcommands)
 
 
 def main() -> None:

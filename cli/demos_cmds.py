@@ -1,0 +1,160 @@
+"""`dgail demos record|info|validate|export`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+import typer
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from cli.main import console, demos_app, err_console, user_errors
+
+
+@demos_app.command("record")
+@user_errors
+def demos_record(
+    env: str = typer.Option("push", "--env", help="Task name."),
+    n: int = typer.Option(1000, "--n", help="Episodes to record."),
+    expert: str = typer.Option("builtin", help="'builtin', a checkpoint file or a run directory."),
+    out: Optional[Path] = typer.Option(None, help="Output file (.h5) or LeRobot directory; "
+                                                  "default <env>.h5"),
+    fmt: str = typer.Option("hdf5", "--format", help="hdf5 or lerobot."),
+    seed: int = typer.Option(0, help="Selects the recording task seeds."),
+    noise: float = typer.Option(0.0, help="Gaussian noise on the expert's actions (std)."),
+    only_success: bool = typer.Option(False, "--only-success", help="Keep successes only."),
+    n_envs: int = typer.Option(20, "--n-envs"),
+    workers: int = typer.Option(2),
+    force: bool = typer.Option(False, help="Overwrite an existing output."),
+    resume: bool = typer.Option(False, help="Finish an interrupted recording."),
+):
+    """Record expert demonstrations (state, goal, action, success) for a task."""
+    from dgail.data.record import RecordConfig, record_demos
+
+    if fmt not in ("hdf5", "lerobot"):
+        from dgail.errors import DgailError
+
+        raise DgailError(f"--format must be hdf5 or lerobot, not {fmt!r}")
+    if out is None:
+        out = Path(f"{env}.h5" if fmt == "hdf5" else f"{env}_lerobot")
+    config = RecordConfig(task=env, n=n, expert=expert, seed=seed, noise=noise,
+                          only_success=only_success, n_envs=n_envs, workers=workers)
+    h5_out = out if fmt == "hdf5" else out.with_name(out.name + ".h5")
+    if fmt == "lerobot":
+        from dgail.data.lerobot import check_export_target, require_lerobot
+
+        require_lerobot()
+        check_export_target(out, force)
+    progress = Progress(TextColumn("[bold]recording"), BarColumn(), MofNCompleteColumn(),
+                        TextColumn("{task.fields[status]}"), TimeElapsedColumn(), console=console)
+    start = {}
+
+    def on_batch(kept, attempted, successes):
+        import time
+
+        if "bar" not in start:  # started here, after record_demos checked its inputs
+            progress.start()
+            start["bar"] = progress.add_task("record", total=n, status="")
+        now = time.perf_counter()
+        start.setdefault("t", (now, attempted))
+        t0, a0 = start["t"]
+        rate = (attempted - a0) / (now - t0) if now > t0 else 0.0
+        sr = successes / attempted if attempted else 0.0
+        progress.update(start["bar"], completed=min(kept, n),
+                        status=f"{rate:5.1f} episodes/s  success {100 * sr:.1f} %")
+
+    try:
+        path = record_demos(config, h5_out, force=force, resume=resume, on_batch=on_batch)
+    except KeyboardInterrupt:
+        progress.stop()
+        err_console.print(f"interrupted: completed episodes are kept; run the same command with "
+                          f"--resume to finish {h5_out}")
+        raise typer.Exit(130) from None
+    finally:
+        progress.stop()
+    if fmt == "lerobot":
+        from dgail.data.lerobot import export_lerobot
+
+        export_lerobot(path, out, force=force)
+        path.unlink()
+        path = out
+    print_info(path)
+
+
+@demos_app.command("info")
+@user_errors
+def demos_info(path: Path = typer.Argument(..., help="An .h5 file or a LeRobot directory.")):
+    """Summary of a demonstration dataset."""
+    print_info(path)
+
+
+def print_info(path: Path) -> None:
+    from dgail.data import load_demos
+
+    demos = load_demos(path)
+    first = np.array([_first(s) for s in demos.is_success])
+    table = Table(title=str(path), show_header=False)
+    table.add_column("key", style="bold")
+    table.add_column("value")
+    a = demos.attrs
+    rows = [
+        ("task", f"{demos.task} ({a.get('env_id')})"),
+        ("episodes", str(demos.n_episodes)),
+        ("steps", str(demos.actions.shape[0] * demos.actions.shape[1])),
+        ("success rate", f"{100 * demos.success_rate:.2f} % (final step)"),
+        ("mean steps to success", f"{first[first > 0].mean():.2f}" if (first > 0).any() else "n/a"),
+        ("action min", np.array2string(demos.actions.min(axis=(0, 1)), precision=3)),
+        ("action max", np.array2string(demos.actions.max(axis=(0, 1)), precision=3)),
+        ("expert", str(a.get("expert", {}).get("name") if isinstance(a.get("expert"), dict)
+                       else a.get("expert"))),
+        ("record seed", str(a.get("record_seed"))),
+        ("created", str(a.get("created"))),
+    ]
+    for key, value in rows:
+        table.add_row(key, value)
+    console.print(table)
+
+
+def _first(is_success) -> int:
+    hits = np.flatnonzero(is_success > 0.5)
+    return int(hits[0] + 1) if len(hits) else -1
+
+
+@demos_app.command("validate")
+@user_errors
+def demos_validate(path: Path = typer.Argument(..., help="An .h5 file or a LeRobot directory.")):
+    """Check every key, shape, dtype, finiteness and the success-rate attribute."""
+    from dgail.data import is_lerobot_dir, validate_demos
+
+    if is_lerobot_dir(path):
+        from dgail.data.lerobot import validate_lerobot
+
+        problems = validate_lerobot(path)
+    else:
+        problems = validate_demos(path)
+    if problems:
+        for problem in problems:
+            err_console.print(f"[bold red]invalid:[/] {problem}", highlight=False, soft_wrap=True)
+        raise typer.Exit(2)
+    console.print(f"[green]valid[/]: {path}")
+
+
+@demos_app.command("export")
+@user_errors
+def demos_export(
+    path: Path = typer.Argument(..., help="An .h5 demonstration file."),
+    to: str = typer.Option("lerobot", "--to", help="Target format (lerobot)."),
+    out: Path = typer.Argument(..., help="Output LeRobot dataset directory."),
+    repo_id: Optional[str] = typer.Option(None, "--repo-id", help="LeRobot repo id (local only)."),
+    force: bool = typer.Option(False, help="Replace an existing output directory."),
+):
+    """Export HDF5 demonstrations through the official `lerobot` package."""
+    from dgail.data.lerobot import export_lerobot
+    from dgail.errors import DgailError
+
+    if to != "lerobot":
+        raise DgailError(f"--to must be 'lerobot', not {to!r}")
+    export_lerobot(path, out, repo_id=repo_id, force=force)
+    console.print(f"wrote LeRobot dataset {out}")

@@ -1,0 +1,27 @@
+"""Demonstration datasets: HDF5 (native) and LeRobot directories, read through one function."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from dgail.data.hdf5 import Demos, read_demos, validate_demos
+from dgail.errors import DgailError
+
+
+def is_lerobot_dir(path: Path) -> bool:
+    return path.is_dir() and (path / "meta" / "info.json").is_file()
+
+
+def load_demos(path: str | Path, task: str | None = None) -> Demos:
+    """An .h5 file or a LeRobot dataset directory, checked (and against `task` if given)."""
+    path = Path(path)
+    if is_lerobot_dir(path):
+        from dgail.data.lerobot import read_lerobot
+
+        return read_lerobot(path, task)
+    if path.is_dir():
+        raise DgailError(f"{path}: a directory but not a LeRobot dataset (no meta/info.json)")
+    return read_demos(path, task)
+
+
+__all__ = ["Demos", "load_demos", "read_demos", "validate_demos", "is_lerobot_dir"]

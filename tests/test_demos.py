@@ -1,0 +1,153 @@
+"""Recording real demonstrations with the builtin expert, reading them back, and bad input."""
+
+import hashlib
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import h5py
+import numpy as np
+import pytest
+
+from dgail.data import load_demos, read_demos, validate_demos
+from dgail.envs import make_env, task_seeds
+from dgail.errors import DgailError
+from dgail.expert import load_expert
+
+
+@pytest.fixture(scope="module")
+def push_demos(tmp_path_factory):
+    path = tmp_path_factory.mktemp("demos") / "push.h5"
+    from typer.testing import CliRunner
+
+    from cli.main import app
+
+    result = CliRunner().invoke(app, ["demos", "record", "--env", "push", "--n", "12",
+                                      "--n-envs", "6", "--out", str(path)])
+    assert result.exit_code == 0, result.output
+    return path
+
+
+def digest(path):
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_round_trip_equals_what_the_expert_did(push_demos):
+    demos = read_demos(push_demos, task="push")
+    assert demos.n_episodes == 12 and demos.observations.shape == (12, 51, 25)
+    assert demos.actions.shape == (12, 50, 4) and demos.eef_pos.shape == (12, 51, 3)
+    np.testing.assert_array_equal(demos.seeds, task_seeds("record", 0, 12))
+    # re-run the expert on episode 3's task: same actions and states as recorded
+    expert = load_expert("push")
+    env = make_env("push")
+    obs, _ = env.reset(seed=int(demos.seeds[3]))
+    for t in range(50):
+        np.testing.assert_allclose(obs["observation"], demos.observations[3, t], atol=1e-6)
+        action = expert.act(obs["observation"][None], obs["desired_goal"][None])[0]
+        np.testing.assert_allclose(action, demos.actions[3, t], atol=1e-6)
+        obs, reward, _, _, info = env.step(action)
+        assert reward == demos.rewards[3, t] and info["is_success"] == demos.is_success[3, t]
+
+
+def test_success_rate_attribute_matches_episodes(push_demos, cli):
+    demos = read_demos(push_demos)
+    final = demos.is_success[:, -1] > 0.5
+    assert demos.success_rate == pytest.approx(final.mean())
+    np.testing.assert_array_equal(demos.success, final.astype(int))
+    with h5py.File(push_demos) as f:
+        for i in range(12):
+            first = f[f"data/demo_{i}"].attrs["first_success_step"]
+            hits = np.flatnonzero(demos.is_success[i] > 0.5)
+            assert first == (hits[0] + 1 if len(hits) else -1)
+        assert f.attrs["task"] == "push" and f.attrs["env_id"] == "FetchPush-v4"
+        assert len(f.attrs["expert_sha256"]) == 64
+    assert validate_demos(push_demos) == []
+    result = cli("demos", "validate", push_demos)
+    assert result.exit_code == 0 and "valid" in result.output
+    result = cli("demos", "info", push_demos)
+    assert result.exit_code == 0 and "success rate" in result.output and "12" in result.output
+
+
+def test_replaying_a_reset_seed_reproduces_the_first_observation(push_demos):
+    demos = read_demos(push_demos)
+    env = make_env("push")
+    for i in (0, 7):
+        obs, _ = env.reset(seed=int(demos.seeds[i]))
+        np.testing.assert_array_equal(obs["observation"], demos.observations[i, 0])
+        np.testing.assert_array_equal(obs["desired_goal"], demos.desired_goals[i, 0])
+
+
+def test_existing_output_is_not_overwritten(push_demos, cli):
+    before = digest(push_demos)
+    result = cli("demos", "record", "--n", "2", "--out", push_demos)
+    assert result.exit_code == 2 and "--force" in result.output
+    assert digest(push_demos) == before
+
+
+def corrupt_copy(src, dst, edit):
+    shutil.copy(src, dst)
+    with h5py.File(dst, "a") as f:
+        edit(f)
+    return dst
+
+
+@pytest.mark.parametrize("name,edit,message", [
+    ("missing", lambda f: f.__delitem__("data/demo_2/actions"), "data/demo_2/actions"),
+    ("shape", lambda f: (f.__delitem__("data/demo_1/eef_pos"),
+                         f.create_dataset("data/demo_1/eef_pos", data=np.zeros((51, 2)))),
+     "data/demo_1/eef_pos"),
+    ("nan", lambda f: f["data/demo_0/observations"].__setitem__((5, 3), np.nan),
+     "data/demo_0/observations"),
+    ("rate", lambda f: f.attrs.__setitem__("success_rate", 0.123), "success_rate"),
+])
+def test_bad_files_give_one_line_errors_and_stay_intact(push_demos, tmp_path, cli, name, edit,
+                                                        message):
+    bad = corrupt_copy(push_demos, tmp_path / f"{name}.h5", edit)
+    before = digest(bad)
+    result = cli("demos", "validate", bad)
+    assert result.exit_code == 2
+    assert message in result.output and str(bad) in result.output.replace("\n", "")
+    assert digest(bad) == before
+
+
+def test_truncated_and_non_hdf5_files(push_demos, tmp_path, cli):
+    truncated = tmp_path / "truncated.h5"
+    truncated.write_bytes(push_demos.read_bytes()[:5000])
+    text = tmp_path / "notes.h5"
+    text.write_text("not hdf5 at all")
+    for path in (truncated, text, tmp_path / "missing.h5"):
+        result = cli("demos", "info", path)
+        assert result.exit_code == 2 and path.name in result.output
+        assert len(result.output.strip().splitlines()) == 1
+    with pytest.raises(DgailError, match="not 'pick-and-place'"):
+        load_demos(push_demos, task="pick-and-place")
+
+
+@pytest.mark.slow
+def test_sigkill_mid_recording_keeps_completed_episodes_and_resumes(tmp_path):
+    out = tmp_path / "killed.h5"
+    parts = tmp_path / "killed.h5.parts"
+    cmd = [sys.executable, "-m", "dgail", "demos", "record", "--n", "200", "--n-envs", "4",
+           "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(parts.glob("batch_*[0-9].npz"))) < 3:
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not out.exists()
+    done = sorted(parts.glob("batch_*[0-9].npz"))
+    assert len(done) >= 3
+    for path in done:  # every completed batch is readable
+        with np.load(path, allow_pickle=False) as data:
+            assert data["observation"].shape[1:] == (51, 25)
+    subprocess.run(cmd + ["--resume"], check=True, capture_output=True)
+    assert not parts.exists()
+    demos = read_demos(out)
+    assert demos.n_episodes == 200
+    np.testing.assert_array_equal(demos.seeds, task_seeds("record", 0, 200))
+    assert validate_demos(out) == []
