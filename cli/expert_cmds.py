@@ -86,7 +86,7 @@ def print_eval_table(result: dict, title: str) -> None:
     table.add_row(str(result["episodes"]), f"{100 * result['success_rate']:.2f} %",
                   f"{result['mean_steps_to_success']:.2f}", f"{result['completion_time']:.2f}")
     console.print(table)
-    console.print(f"policy: {result.get('expert') or result.get('policy')}  seeds "
+    console.print(f"policy: {result['policy']}  seeds "
                   f"{result['seed_range'][0]}..{result['seed_range'][1]} (held out)")
 
 

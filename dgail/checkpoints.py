@@ -117,6 +117,33 @@ def load_optimizer(opt: torch.optim.Optimizer, tensors: dict[str, torch.Tensor],
     opt.load_state_dict({"state": state, "param_groups": saved["param_groups"]})
 
 
+BUILTIN_DIR = Path(__file__).parent / "builtin"
+
+
+def builtin_policy(name: str) -> Path:
+    """Path of a policy shipped in the package, e.g. 'expert-push' or 'dgail-push'."""
+    path = BUILTIN_DIR / f"{name}.safetensors"
+    if not path.is_file():
+        shipped = sorted(p.stem for p in BUILTIN_DIR.glob("*.safetensors"))
+        raise DgailError(f"no builtin policy {name!r}; shipped: {', '.join(shipped) or 'none'}")
+    return path
+
+
+def resolve_policy_path(spec: str | Path) -> Path:
+    """'builtin:NAME', a checkpoint file, or a run directory (its best, else last, checkpoint)."""
+    text = str(spec)
+    if text.startswith("builtin:"):
+        return builtin_policy(text.split(":", 1)[1])
+    path = Path(text)
+    if path.is_dir():
+        for name in ("best.safetensors", "last.safetensors"):
+            if (path / "checkpoints" / name).is_file():
+                return path / "checkpoints" / name
+        raise DgailError(f"{path}: a directory without checkpoints/best.safetensors or "
+                         f"last.safetensors")
+    return path
+
+
 class PolicyCheckpoint:
     """A deterministic actor with its normalisers, rebuilt from any checkpoint's JSON + weights."""
 

@@ -41,3 +41,19 @@ def success_stats(is_success: np.ndarray) -> dict[str, float]:
         "mean_steps_to_success": float(first[ever].mean()) if ever.any() else float("nan"),
         "completion_time": float(np.minimum(first, horizon).mean()),
     }
+
+
+def evaluate_checkpoint(policy: str, episodes: int = 100, seed: int = 0, task: str | None = None,
+                        n_envs: int = 20, workers: int | None = None) -> dict:
+    """Success statistics of a saved policy ('builtin:NAME', a checkpoint or a run directory)
+    on `episodes` held-out tasks (seeds never used while learning)."""
+    from dgail.checkpoints import PolicyCheckpoint, resolve_policy_path
+    from dgail.envs import VecEnv, task_seeds
+    from dgail.training import evaluate_policy
+
+    loaded = PolicyCheckpoint(resolve_policy_path(policy), task)
+    seeds = task_seeds("heldout", seed, episodes)
+    with VecEnv(loaded.spec.task, min(n_envs, episodes), workers=workers) as venv:
+        stats = evaluate_policy(venv, loaded, seeds)
+    return {"task": loaded.spec.task, "policy": str(loaded.path), "seed": seed,
+            "seed_range": [int(seeds.min()), int(seeds.max())], **stats}

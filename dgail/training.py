@@ -23,7 +23,7 @@ from dgail.errors import DgailError
 from dgail.evaluation import ewma, success_stats
 from dgail.offpolicy import DDPG, DDPGConfig
 from dgail.replay import EpisodeReplay
-from dgail.runs import RunDir, restore_rng, rng_state
+from dgail.runs import RunDir, new_run_dir, restore_rng, rng_state
 
 
 @dataclass(frozen=True)
@@ -216,6 +216,32 @@ def _concat(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
 
 def config_to_json(config) -> dict:
     return asdict(config)
+
+
+def launch(make_trainer: Callable[[Any, RunDir], Trainer], config, method: str,
+           out: str | Path = "runs", run_dir: str | Path | None = None,
+           resume: str | Path | None = None, callbacks: Callbacks = Callbacks(),
+           command: str | None = None):
+    """Create (or reopen with `resume`) a run directory and train; returns (run, metrics rows).
+
+    On resume the saved config is used, except that `epochs` may be raised to train longer."""
+    from dataclasses import replace
+
+    from dgail.configs import from_dict
+
+    if resume is not None:
+        run = RunDir.open(resume)
+        saved = from_dict(type(config), run.config())
+        epochs = max(config.loop.epochs, saved.loop.epochs)
+        config = replace(saved, loop=replace(saved.loop, epochs=epochs))
+        trainer = make_trainer(config, run)
+        if run.last_ckpt.exists():
+            trainer.resume()
+    else:
+        path = run_dir or new_run_dir(out, method, config.loop.task, config.loop.seed)
+        run = RunDir.create(path, config_to_json(config), command)
+        trainer = make_trainer(config, run)
+    return run, trainer.train(callbacks)
 
 
 def load_policy(path: str | Path, task: str | None = None) -> PolicyCheckpoint:

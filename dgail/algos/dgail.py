@@ -1,0 +1,170 @@
+"""DGAIL (Zuo et al.): a DDPG generator rewarded by a discriminator, with demonstrations in its replay.
+
+Per cycle (an "episode" of Algorithm 1, batched over n_envs environments):
+  collect n_envs exploration episodes with Gaussian noise into R_E;
+  repeat `updates_per_cycle` times (N):
+      sample B transitions from R_E and B from R_D (random sampling, 1:1; fresh each iteration);
+      N_d discriminator steps by eq. (12);
+      one critic step by eqs. (13)-(15) on both halves, the reward computed now from the current
+      D (eq. 15: r = D(s|g, mu(s|g)); or D(s|g, a_stored) as an option), never stored;
+      one actor step by eq. (16) on the exploration half:
+          -zeta1 Q(s, mu(s)) - zeta2 log D(s, mu(s)) + zeta3 ||mu(s) - mean_batch mu||^2;
+  one soft target update (delta = 1 - polyak).
+The environment's reward is never read: it is used only by the evaluation's success rate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import torch
+
+from dgail.data import Demos
+from dgail.discriminator import Discriminator, DiscriminatorConfig
+from dgail.envs import EPISODE_STEPS
+from dgail.errors import DgailError
+from dgail.replay import EpisodeReplay
+from dgail.training import LoopConfig, Trainer
+
+REWARD_ACTIONS = ("policy", "stored")
+ACTION_MEANS = ("policy", "stored")
+
+
+@dataclass(frozen=True)
+class DGAILConfig:
+    loop: LoopConfig = field(default_factory=LoopConfig)
+    disc: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
+    zeta1: float = 1.0
+    """Weight of -Q(s, mu(s)) in the actor loss (eq. 16)."""
+    zeta2: float = 20.0
+    """Weight of the IM loss -log D(s, mu(s))."""
+    zeta3: float = 1.0
+    """Weight of the action loss ||mu(s) - mean mu||^2."""
+    updates_per_cycle: int = 40
+    """N: learning iterations per cycle (the paper leaves it open)."""
+    disc_updates: int = 1
+    """N_d: discriminator steps per learning iteration."""
+    batch_size: int = 256
+    """Mini-batch from each buffer (paper: 256)."""
+    demo_ratio: float = 1.0
+    """Demonstration samples per exploration sample in the critic batch (paper: 1:1)."""
+    noise_eps: float = 0.1
+    """Gaussian exploration noise std, as a fraction of the action bound."""
+    random_eps: float = 0.0
+    """Probability of a uniformly random action (off: the paper uses Gaussian noise only)."""
+    reward_action: str = "policy"
+    """'policy': r = D(s, mu(s)) as eq. (15); 'stored': r = D(s, a) of the replayed pair."""
+    action_loss_mean: str = "policy"
+    """Mean in the action loss: 'policy' (batch mean of mu(s)) or 'stored' (of replayed actions)."""
+    actor_on_demos: bool = False
+    """Also apply the actor loss to the demonstration half (eq. 16 uses exploration pairs only)."""
+    num_demos: int | None = None
+    """Use only the first N demonstration episodes (None: all)."""
+    demos: str | None = None
+    """Where the demonstrations came from (recorded for the record and for --resume)."""
+
+    def __post_init__(self):
+        if self.reward_action not in REWARD_ACTIONS:
+            raise DgailError(f"reward_action must be one of {REWARD_ACTIONS}")
+        if self.action_loss_mean not in ACTION_MEANS:
+            raise DgailError(f"action_loss_mean must be one of {ACTION_MEANS}")
+        for name in ("zeta1", "zeta2", "zeta3", "demo_ratio", "noise_eps", "random_eps"):
+            if getattr(self, name) < 0:
+                raise DgailError(f"{name} must be >= 0, not {getattr(self, name)}")
+        if self.updates_per_cycle < 1 or self.disc_updates < 0 or self.batch_size < 1:
+            raise DgailError("updates_per_cycle and batch_size must be >= 1, disc_updates >= 0")
+
+    def resolved(self) -> "DGAILConfig":
+        """Fill the TD-target clip from the reward's range (the env's [-1/(1-g), 0] would be wrong)."""
+        ddpg = self.loop.ddpg
+        if ddpg.target_clip is None:
+            ddpg = replace(ddpg, target_clip=self.disc.return_range(ddpg.gamma))
+        return replace(self, loop=replace(self.loop, ddpg=ddpg))
+
+
+class DGAIL(Trainer):
+    method = "dgail"
+
+    def __init__(self, config: DGAILConfig, run, demos: Demos):
+        super().__init__(config, run)
+        if demos.task != self.loop.task:
+            raise DgailError(f"{demos.path}: demonstrations are for task {demos.task!r}, "
+                             f"not {self.loop.task!r}")
+        n = demos.n_episodes if config.num_demos is None else min(config.num_demos,
+                                                                   demos.n_episodes)
+        if n < 1:
+            raise DgailError(f"{demos.path}: no demonstration episodes to learn from")
+        if demos.actions.shape[1] != EPISODE_STEPS:
+            raise DgailError(f"{demos.path}: episodes have {demos.actions.shape[1]} steps, "
+                             f"expected {EPISODE_STEPS}")
+        arrays = {k: v[:n] for k, v in demos.episode_arrays().items()}
+        self.demo_buffer = EpisodeReplay(n, EPISODE_STEPS, {k: v.shape[-1] for k, v in arrays.items()})
+        self.demo_buffer.store(arrays)
+        self.demo_success_rate = float(demos.success[:n].mean())
+        self.agent.update_normalizers(arrays["observation"], arrays["desired_goal"])
+        self.disc = Discriminator(self.spec, config.disc, seed=self.loop.seed,
+                                  device=self.agent.device)
+        self.demo_batch = max(1, int(round(config.batch_size * config.demo_ratio)))
+        self.actor_terms = [self._im_loss, self._action_loss]
+
+    # ------------------------------------------------------------------ pieces plugged into DDPG
+    def _reward(self, agent, batch):
+        if self.config.reward_action == "policy":
+            action = agent.actor(batch["x"])
+        else:
+            action = batch["action"]
+        return self.disc.reward(batch["x"], action)
+
+    def _im_loss(self, agent, batch, pi):
+        if self.config.zeta2 == 0:
+            return torch.zeros((), device=pi.device), {}
+        loss = self.config.zeta2 * self.disc.neg_log_d(batch["x"], pi).mean()
+        return loss, {"loss/im": loss.item()}
+
+    def _action_loss(self, agent, batch, pi):
+        if self.config.zeta3 == 0:
+            return torch.zeros((), device=pi.device), {}
+        mean = pi.mean(0) if self.config.action_loss_mean == "policy" else batch["action"].mean(0)
+        loss = self.config.zeta3 * (pi - mean).pow(2).sum(-1).mean()
+        return loss, {"loss/action": loss.item()}
+
+    # ------------------------------------------------------------------ one cycle
+    def cycle(self) -> dict[str, float]:
+        cfg = self.config
+        episodes = self.collect(cfg.noise_eps, cfg.random_eps)
+        self.agent.update_normalizers(episodes["observation"], episodes["desired_goal"])
+        metrics = []
+        for _ in range(cfg.updates_per_cycle):
+            gen = self.agent.to_batch(self.replay.sample(cfg.batch_size, self.rng))
+            demo = self.agent.to_batch(self.demo_buffer.sample(self.demo_batch, self.rng))
+            row = {}
+            for _ in range(cfg.disc_updates):
+                row = self.disc.update(demo["x"], demo["action"], gen["x"], gen["action"],
+                                       self.agent.autocast())
+            batch = {k: torch.cat([gen[k], demo[k]]) for k in ("x", "x_next", "action")}
+            rows = None
+            if not cfg.actor_on_demos:
+                rows = torch.zeros(len(batch["x"]), dtype=torch.bool)
+                rows[: len(gen["x"])] = True
+            row.update(self.agent.update(batch, reward_fn=self._reward,
+                                         actor_terms=self.actor_terms, q_weight=cfg.zeta1,
+                                         actor_rows=rows))
+            metrics.append(row)
+        self.agent.soft_update()
+        return {f"train/{k}": float(np.mean([m[k] for m in metrics])) for k in metrics[0]}
+
+    def evaluate(self) -> dict[str, float]:
+        out = super().evaluate()
+        out["demo/success_rate"] = self.demo_success_rate
+        return out
+
+    # ------------------------------------------------------------------ checkpoint extras
+    def extra_state(self):
+        return {"discriminator": self.disc.net}, {"discriminator": self.disc.opt}, {}
+
+    def restore_extra(self, tensors, doc):
+        from dgail.checkpoints import load_module, load_optimizer
+
+        load_module(self.disc.net, tensors, "discriminator", self.run.last_ckpt)
+        load_optimizer(self.disc.opt, tensors, doc, "discriminator")

@@ -1,0 +1,94 @@
+"""The discriminator D(s|g, a) of GAIL-style methods, separate from any generator.
+
+Trained by eq. (12): demonstration pairs towards 1, generator pairs towards 0 (binary cross-entropy
+on logits). It reads the generator's normalised s|g, so both see the same inputs. A generator only
+sees `reward(x, a)` (and, for DGAIL, `log_d(x, a)` in its actor loss).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+
+from dgail.envs import TaskSpec
+from dgail.errors import DgailError
+from dgail.nets import HIDDEN, Discriminator as DiscriminatorNet
+
+REWARD_FORMS = ("d", "-log(1-d)", "logit")
+
+
+@dataclass(frozen=True)
+class DiscriminatorConfig:
+    lr: float = 2e-3
+    """Paper: 0.002."""
+    adam_betas: tuple[float, float] = (0.9, 0.99)
+    hidden: tuple[int, ...] = HIDDEN
+    reward_form: str = "d"
+    """Reward from D: 'd' = D(s,a) as in eq. (15); '-log(1-d)' (GAIL); 'logit' (AIRL-style)."""
+    grad_penalty: float = 0.0
+    """Optional gradient penalty on demo inputs (R1); 0 = off, as in the paper."""
+
+    def __post_init__(self):
+        if self.reward_form not in REWARD_FORMS:
+            raise DgailError(f"reward form must be one of {REWARD_FORMS}, not {self.reward_form!r}")
+
+    def return_range(self, gamma: float) -> tuple[float, float]:
+        """Bounds of the discounted return under this reward, for clipping TD targets."""
+        horizon = 1.0 / (1.0 - gamma)
+        if self.reward_form == "d":
+            return 0.0, horizon
+        if self.reward_form == "-log(1-d)":
+            return 0.0, 20.0 * horizon
+        return -20.0 * horizon, 20.0 * horizon
+
+
+class Discriminator:
+    def __init__(self, spec: TaskSpec, config: DiscriminatorConfig = DiscriminatorConfig(),
+                 seed: int = 0, device: str | torch.device = "cpu"):
+        self.spec, self.config = spec, config
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed + 7919)
+            self.net = DiscriminatorNet(spec.input_dim, spec.action_dim, spec.max_action,
+                                        config.hidden).to(device)
+        self.opt = torch.optim.Adam(self.net.parameters(), config.lr, betas=config.adam_betas)
+
+    def logits(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return self.net(x, action)
+
+    def update(self, demo_x, demo_a, gen_x, gen_a, autocast=None) -> dict[str, float]:
+        """One step of eq. (12)."""
+        with autocast if autocast is not None else torch.autocast("cpu", enabled=False):
+            demo_logit = self.net(demo_x, demo_a)
+            gen_logit = self.net(gen_x, gen_a)
+        loss = (F.binary_cross_entropy_with_logits(demo_logit, torch.ones_like(demo_logit))
+                + F.binary_cross_entropy_with_logits(gen_logit, torch.zeros_like(gen_logit)))
+        if self.config.grad_penalty > 0:
+            x = demo_x.detach().requires_grad_(True)
+            a = demo_a.detach().requires_grad_(True)
+            out = self.net(x, a).sum()
+            gx, ga = torch.autograd.grad(out, (x, a), create_graph=True)
+            loss = loss + self.config.grad_penalty * (gx.pow(2).sum(-1) + ga.pow(2).sum(-1)).mean()
+        self.opt.zero_grad(set_to_none=True)
+        loss.backward()
+        self.opt.step()
+        with torch.no_grad():
+            d_demo, d_gen = torch.sigmoid(demo_logit), torch.sigmoid(gen_logit)
+            accuracy = 0.5 * ((d_demo > 0.5).float().mean() + (d_gen < 0.5).float().mean())
+        return {"disc/loss": loss.item(), "disc/d_demo": d_demo.mean().item(),
+                "disc/d_gen": d_gen.mean().item(), "disc/accuracy": accuracy.item()}
+
+    @torch.no_grad()
+    def reward(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        logit = self.net(x, action).float()
+        form = self.config.reward_form
+        if form == "d":
+            return torch.sigmoid(logit)
+        if form == "-log(1-d)":
+            return F.softplus(logit)  # -log(1 - sigmoid(l)) = softplus(l)
+        return logit
+
+    def neg_log_d(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """-log D(x, a) per row, differentiable w.r.t. the action (the IM loss of eq. 16)."""
+        return F.softplus(-self.net(x, action).float())
