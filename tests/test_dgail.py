@@ -1,0 +1,129 @@
+"""DGAIL: discriminator step, the actor loss of eq. (16), the env reward never used, CLI runs."""
+
+import csv
+
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F
+
+import dgail.envs as envs
+from dgail.algos.dgail import DGAIL, DGAILConfig
+from dgail.configs import to_dict
+from dgail.data import read_demos
+from dgail.data.hdf5 import write_demos
+from dgail.envs import VecEnv, rollout, task_seeds
+from dgail.offpolicy import DDPGConfig
+from dgail.runs import RunDir
+from dgail.training import LoopConfig
+
+
+@pytest.fixture(scope="module")
+def demo_file(tmp_path_factory):
+    """Six real push episodes (a scripted reach-towards-the-block policy) in a real HDF5 file."""
+    def scripted(obs, goal):
+        return np.clip(np.concatenate([10 * (obs[:, 3:6] - obs[:, :3]), np.zeros((len(obs), 1))],
+                                      axis=1), -1, 1).astype(np.float32)
+
+    with VecEnv("push", 6, workers=0) as venv:
+        episodes = rollout(venv, scripted, task_seeds("record", 0, 6))
+    path = tmp_path_factory.mktemp("demos") / "scripted.h5"
+    return write_demos(path, episodes, {"task": "push", "env_id": "FetchPush-v4"})
+
+
+def tiny_config(ddpg=DDPGConfig(), **kw):
+    loop = LoopConfig(task="push", epochs=1, cycles_per_epoch=2, n_envs=2, workers=0,
+                      test_episodes=2, buffer_episodes=50, ddpg=ddpg)
+    return DGAILConfig(loop=loop, updates_per_cycle=3, batch_size=32, **kw).resolved()
+
+
+def make_trainer(tmp_path, demo_file, name="run", **kw):
+    config = tiny_config(**kw)
+    return DGAIL(config, RunDir.create(tmp_path / name, to_dict(config)), read_demos(demo_file))
+
+
+def test_target_clip_follows_the_discriminator_reward():
+    assert tiny_config().loop.ddpg.target_clip == (0.0, pytest.approx(50.0))
+
+
+def test_one_discriminator_update_separates_demo_from_generator_pairs(tmp_path, demo_file):
+    trainer = make_trainer(tmp_path, demo_file)
+    demos = trainer.demo_buffer.sample(128, np.random.default_rng(0))
+    demo = trainer.agent.to_batch(demos)
+    gen_action = torch.as_tensor(np.random.default_rng(1).uniform(-1, 1, (128, 4)), dtype=torch.float32)
+
+    def loss():
+        with torch.no_grad():
+            return (F.softplus(-trainer.disc.logits(demo["x"], demo["action"])).mean()
+                    + F.softplus(trainer.disc.logits(demo["x"], gen_action)).mean()).item()
+
+    before = loss()
+    trainer.disc.update(demo["x"], demo["action"], demo["x"], gen_action)
+    assert loss() < before
+
+
+def test_actor_loss_matches_equation_16(tmp_path, demo_file):
+    # lr_critic = 0: the critic step that precedes the actor step leaves Q unchanged
+    trainer = make_trainer(tmp_path, demo_file, zeta1=1.5, zeta2=20.0, zeta3=2.0,
+                           ddpg=DDPGConfig(lr_critic=0.0))
+    rng = np.random.default_rng(0)
+    trainer.replay.store({k: v[:2] for k, v in read_demos(demo_file).episode_arrays().items()})
+    gen = trainer.agent.to_batch(trainer.replay.sample(16, rng))
+    x = gen["x"]
+    with torch.no_grad():  # eq. (16) by hand, before the step
+        mu = trainer.agent.actor(x)
+        q = trainer.agent.critic(x, mu)
+        d = torch.sigmoid(trainer.disc.logits(x, mu))
+        expected = (-1.5 * q.mean() - 20.0 * torch.log(d).mean()
+                    + 2.0 * ((mu - mu.mean(0)) ** 2).sum(-1).mean()).item()
+    metrics = trainer.agent.update(gen, reward_fn=trainer._reward, actor_terms=trainer.actor_terms,
+                                   q_weight=1.5)
+    assert metrics["loss/actor"] == pytest.approx(expected, rel=1e-5)
+    assert metrics["loss/im"] == pytest.approx(-20.0 * torch.log(d).mean().item(), rel=1e-5)
+
+
+def metrics_rows(run_dir):
+    with open(run_dir / "metrics.csv") as f:
+        return [{k: v for k, v in r.items() if k != "time/wall_s"} for r in csv.DictReader(f)]
+
+
+def test_environment_reward_is_never_used(tmp_path, demo_file, monkeypatch):
+    clean = make_trainer(tmp_path, demo_file, "clean")
+    clean.train()
+    real_step = envs._step_all
+
+    def poisoned_step(env_list, actions):
+        obs, reward, success = real_step(env_list, actions)
+        return obs, np.full_like(reward, np.nan), success
+
+    def no_reward(*args, **kwargs):
+        raise AssertionError("DGAIL asked for the environment's reward")
+
+    monkeypatch.setattr(envs, "_step_all", poisoned_step)
+    monkeypatch.setattr(envs.RewardFn, "__call__", no_reward)
+    poisoned = make_trainer(tmp_path, demo_file, "poisoned")
+    poisoned.train()
+    assert metrics_rows(tmp_path / "clean") == metrics_rows(tmp_path / "poisoned")
+
+
+def test_two_epoch_cli_run_writes_metrics_and_resumes(tmp_path, demo_file, cli):
+    tiny = ["--cycles", "2", "--n-envs", "2", "--updates", "2", "--batch-size", "16",
+            "--test-episodes", "2", "--buffer-episodes", "20", "--workers", "0"]
+    run = tmp_path / "run"
+    result = cli("train", "--demos", demo_file, "--epochs", "1", *tiny, "--run-dir", run)
+    assert result.exit_code == 0, result.output
+    result = cli("train", "--resume", run, "--epochs", "2")
+    assert result.exit_code == 0, result.output
+    rows = metrics_rows(run)
+    assert [r["epoch"] for r in rows] == ["0", "1"]
+    for key in ("eval/success_rate", "eval/success_ewma", "train/disc/d_demo", "train/disc/d_gen",
+                "train/loss/im", "demo/success_rate", "env_steps"):
+        assert key in rows[0]
+    result = cli("eval", run, "--episodes", "2", "--workers", "0")
+    assert result.exit_code == 0 and "success rate" in result.output
+
+
+def test_dataset_for_the_wrong_task_exits_2(demo_file, cli):
+    result = cli("train", "--demos", demo_file, "--env", "pick-and-place")
+    assert result.exit_code == 2
+    assert "push" in result.output and "pick-and-place" in result.output
