@@ -8,6 +8,7 @@ from typing import Optional
 import numpy as np
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.markup import escape
 from rich.table import Table
 
 from cli.main import console, demos_app, err_console, user_errors
@@ -136,7 +137,8 @@ def demos_validate(path: Path = typer.Argument(..., help="An .h5 file or a LeRob
         problems = validate_demos(path)
     if problems:
         for problem in problems:
-            err_console.print(f"[bold red]invalid:[/] {problem}", highlight=False, soft_wrap=True)
+            err_console.print(f"[bold red]invalid:[/] {escape(problem)}", highlight=False,
+                              soft_wrap=True)
         raise typer.Exit(2)
     console.print(f"[green]valid[/]: {path}")
 

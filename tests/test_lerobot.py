@@ -1,0 +1,99 @@
+"""LeRobot export through the official package, and import back (pyarrow only)."""
+
+import importlib.util
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dgail.data import load_demos, read_demos
+from dgail.data.hdf5 import write_demos
+from dgail.envs import VecEnv, rollout, task_seeds
+from dgail.errors import DgailError
+
+HAVE_LEROBOT = importlib.util.find_spec("lerobot") is not None
+# scripts/test.sh sets this in the LeRobot venv, so these tests fail there instead of skipping
+REQUIRED = os.environ.get("DGAIL_REQUIRE_LEROBOT") == "1"
+needs_lerobot = pytest.mark.skipif(not HAVE_LEROBOT and not REQUIRED,
+                                   reason="lerobot not installed (scripts/test.sh runs these)")
+FIXTURE = Path(__file__).parent / "data" / "push_lerobot"
+
+
+@pytest.fixture(scope="module")
+def h5(tmp_path_factory):
+    rng = np.random.default_rng(0)
+
+    def policy(obs, goal):
+        return rng.uniform(-1, 1, (len(obs), 4)).astype(np.float32)
+
+    with VecEnv("push", 3, workers=0) as venv:
+        episodes = rollout(venv, policy, task_seeds("record", 5, 3))
+    path = tmp_path_factory.mktemp("lr") / "push.h5"
+    return write_demos(path, episodes, {"task": "push", "env_id": "FetchPush-v4",
+                                        "record_seed": 5})
+
+
+def assert_same(a, b):
+    for key in ("observations", "achieved_goals", "desired_goals", "actions", "rewards",
+                "is_success", "eef_pos", "seeds", "success"):
+        np.testing.assert_array_equal(getattr(a, key), getattr(b, key), err_msg=key)
+    assert a.task == b.task and a.success_rate == b.success_rate
+
+
+@needs_lerobot
+def test_export_loads_in_lerobot_with_equal_frames(h5, tmp_path, cli):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    out = tmp_path / "push_lerobot"
+    result = cli("demos", "export", h5, "--to", "lerobot", out)
+    assert result.exit_code == 0, result.output
+    src = read_demos(h5)
+    dataset = LeRobotDataset("dgail/push", root=out)
+    assert dataset.num_episodes == 3 and dataset.num_frames == 150 and dataset.fps == 25
+    for index in (0, 49, 50, 137):
+        ep, t = divmod(index, 50)
+        frame = dataset[index]
+        np.testing.assert_array_equal(frame["observation.state"].numpy(), src.observations[ep, t])
+        np.testing.assert_array_equal(frame["action"].numpy(), src.actions[ep, t])
+        np.testing.assert_array_equal(frame["next.observation.eef_pos"].numpy(),
+                                      src.eef_pos[ep, t + 1])
+        assert int(frame["episode_seed"]) == src.seeds[ep]
+        assert frame["task"] == "push the block to the goal"
+    assert_same(load_demos(out, task="push"), src)  # and back, losslessly
+    assert cli("demos", "validate", out).exit_code == 0
+    if os.environ.get("DGAIL_UPDATE_FIXTURE") == "1":
+        shutil.rmtree(FIXTURE, ignore_errors=True)
+        shutil.copytree(out, FIXTURE)
+
+
+@needs_lerobot
+def test_record_straight_to_lerobot(tmp_path, cli):
+    out = tmp_path / "rec"
+    result = cli("demos", "record", "--n", "4", "--n-envs", "4", "--format", "lerobot",
+                 "--out", out)
+    assert result.exit_code == 0, result.output
+    demos = load_demos(out)
+    assert demos.n_episodes == 4 and demos.attrs["task"] == "push"
+    assert 0.0 <= demos.success_rate <= 1.0
+    assert not (tmp_path / "rec.h5").exists()
+
+
+def test_a_lerobot_written_directory_reads_without_lerobot(cli):
+    """tests/data/push_lerobot was written by lerobot 0.4.4 (DGAIL_UPDATE_FIXTURE=1 rewrites it)."""
+    demos = load_demos(FIXTURE, task="push")
+    assert demos.n_episodes == 3 and demos.observations.shape == (3, 51, 25)
+    np.testing.assert_array_equal(demos.eef_pos, demos.observations[..., :3])
+    np.testing.assert_array_equal(demos.seeds, task_seeds("record", 5, 3))
+    result = cli("demos", "info", FIXTURE)
+    assert result.exit_code == 0 and "push" in result.output
+    with pytest.raises(DgailError, match="not 'pick-and-place'"):
+        load_demos(FIXTURE, task="pick-and-place")
+
+
+@pytest.mark.skipif(HAVE_LEROBOT, reason="checks the message shown when lerobot is missing")
+def test_export_without_lerobot_says_how_to_install(h5, tmp_path, cli):
+    result = cli("demos", "export", h5, "--to", "lerobot", tmp_path / "x")
+    assert result.exit_code == 2 and "dgail[lerobot]" in result.output
+    assert not (tmp_path / "x").exists()
