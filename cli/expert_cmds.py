@@ -99,25 +99,19 @@ def expert_export(
     force: bool = typer.Option(False, help="Overwrite an existing file."),
 ):
     """Write the run's best policy as a standalone expert, with its held-out success measured."""
-    from dgail.checkpoints import read_checkpoint, save_checkpoint
+    from dgail.checkpoints import PolicyCheckpoint, save_checkpoint
     from dgail.errors import DgailError
     from dgail.expert import evaluate_expert
-    from dgail.nets import Actor
-    from dgail.checkpoints import load_module
     from dgail.runs import RunDir
 
     run = RunDir.open(run_dir)
     if out.exists() and not force:
         raise DgailError(f"{out}: exists; pass --force to overwrite")
-    tensors, meta = read_checkpoint(run.best_ckpt)
-    result = evaluate_expert(meta["task"], str(run.best_ckpt), episodes)
-    print_eval_table(result, f"expert {meta['task']}")
-    actor = Actor(meta["spec"]["input_dim"] if "input_dim" in meta["spec"] else
-                  meta["spec"]["obs_dim"] + meta["spec"]["goal_dim"], meta["spec"]["action_dim"],
-                  meta["spec"]["max_action"], tuple(meta["architecture"]["hidden"]))
-    load_module(actor, tensors, "actor", run.best_ckpt)
-    meta = {k: v for k, v in meta.items() if k not in ("optimizers", "format_version")}
+    policy = PolicyCheckpoint(run.best_ckpt)
+    result = evaluate_expert(policy.spec.task, str(run.best_ckpt), episodes)
+    print_eval_table(result, f"expert {policy.spec.task}")
+    meta = {k: v for k, v in policy.meta.items() if k not in ("optimizers", "format_version")}
     meta["measured"] = {**meta.get("measured", {}), "heldout": result}
     meta["source_run"] = str(run.path)
-    save_checkpoint(out, meta, {"actor": actor})
+    save_checkpoint(out, meta, {"actor": policy.actor})
     console.print(f"wrote {out}")

@@ -1,0 +1,32 @@
+"""The experts shipped in the package load and do their job."""
+
+import json
+
+import pytest
+
+from dgail.checkpoints import builtin_policy, read_checkpoint
+from dgail.errors import DgailError
+
+
+def test_builtin_push_expert_succeeds(cli, tmp_path):
+    out = tmp_path / "eval.json"
+    result = cli("expert", "eval", "--env", "push", "--expert", "builtin", "--episodes", "20",
+                 "--n-envs", "10", "--json", out)
+    assert result.exit_code == 0, result.output
+    doc = json.loads(out.read_text())
+    assert doc["episodes"] == 20 and doc["success_rate"] >= 0.90
+    assert doc["seed_range"][0] >= 1_500_000_000  # held-out seeds
+
+
+@pytest.mark.parametrize("name", ["expert-push", "expert-pick-and-place"])
+def test_shipped_checkpoints_are_self_describing(name):
+    try:
+        path = builtin_policy(name)
+    except DgailError:
+        pytest.skip(f"{name} not shipped in this build")
+    _, meta = read_checkpoint(path)
+    assert meta["kind"] == "policy" and meta["method"] == "ddpg-her"
+    assert meta["task"] == name.removeprefix("expert-")
+    assert "expert train" in meta["command"]
+    assert meta["measured"]["heldout"]["episodes"] >= 1000
+    assert set(meta["normalizers"]) == {"obs", "goal"}
