@@ -85,7 +85,9 @@ def train(
 @app.command("eval")
 @user_errors
 def evaluate(
-    policy: str = typer.Argument(..., help="A run directory, a checkpoint, or builtin:NAME."),
+    policy_arg: Optional[str] = typer.Argument(
+        None, metavar="POLICY", help="A run directory, a checkpoint, or builtin:NAME."),
+    policy: Optional[str] = typer.Option(None, "--policy", help="Same as POLICY."),
     episodes: int = typer.Option(100),
     seed: int = typer.Option(0, help="Selects the held-out task seeds."),
     env: Optional[str] = typer.Option(None, "--env", help="Checked against the policy's task."),
@@ -97,6 +99,12 @@ def evaluate(
     from cli.expert_cmds import print_eval_table
     from dgail.evaluation import evaluate_checkpoint
 
+    from dgail.errors import DgailError
+
+    policy = policy or policy_arg
+    if policy is None:
+        raise DgailError("which policy? give a run directory, a checkpoint or builtin:NAME "
+                         "(e.g. dgail eval --policy builtin:dgail-push)")
     result = evaluate_checkpoint(policy, episodes, seed, task=env, n_envs=n_envs, workers=workers)
     print_eval_table(result, f"{result['task']} policy")
     write_json_out(result, json_out)

@@ -1,6 +1,7 @@
 """DGAIL: discriminator step, the actor loss of eq. (16), the env reward never used, CLI runs."""
 
 import csv
+import dataclasses
 
 import numpy as np
 import pytest
@@ -127,3 +128,29 @@ def test_dataset_for_the_wrong_task_exits_2(demo_file, cli):
     result = cli("train", "--demos", demo_file, "--env", "pick-and-place")
     assert result.exit_code == 2
     assert "push" in result.output and "pick-and-place" in result.output
+
+
+def test_non_finite_loss_stops_the_run_and_keeps_the_last_good_checkpoint(tmp_path, demo_file,
+                                                                           monkeypatch):
+    from dgail.checkpoints import read_checkpoint
+    from dgail.errors import DgailError
+    from dgail.offpolicy import DDPG
+
+    trainer = make_trainer(tmp_path, demo_file)
+    trainer.loop = dataclasses.replace(trainer.loop, epochs=3)
+    real_update = DDPG.update
+    calls = {"n": 0}
+
+    def update(self, *args, **kwargs):
+        calls["n"] += 1
+        metrics = real_update(self, *args, **kwargs)
+        if calls["n"] > 2 * 3:  # epoch 0 = 2 cycles x 3 updates; then the critic "diverges"
+            metrics["loss/critic"] = float("nan")
+        return metrics
+
+    monkeypatch.setattr(DDPG, "update", update)
+    with pytest.raises(DgailError, match="non-finite train/loss/critic in epoch 1"):
+        trainer.train()
+    _, meta = read_checkpoint(tmp_path / "run" / "checkpoints" / "last.safetensors")
+    assert meta["epoch"] == 1
+    assert [r["epoch"] for r in metrics_rows(tmp_path / "run")] == ["0"]
