@@ -150,10 +150,16 @@ def _stack(obs_list):
     return {k: np.stack([o[k] for o in obs_list]).astype(np.float32) for k in obs_list[0]}
 
 
-def _worker(conn, task: str, n: int, env_kwargs: dict):
+def _worker(conn, task: str, n: int, env_kwargs: dict, parent_pid: int):
     envs = [make_env(task, **env_kwargs) for _ in range(n)]
     try:
         while True:
+            # forked siblings hold copies of the pipe, so a killed parent gives no EOF here:
+            # check that it is still alive while idle
+            if not conn.poll(1.0):
+                if os.getppid() != parent_pid:
+                    break
+                continue
             cmd, data = conn.recv()
             if cmd == "reset":
                 conn.send(_reset_all(envs, data))
@@ -194,7 +200,8 @@ class VecEnv:
             ctx = mp.get_context("fork")
             for n in self._splits:
                 parent, child = ctx.Pipe()
-                proc = ctx.Process(target=_worker, args=(child, task, n, env_kwargs), daemon=True)
+                proc = ctx.Process(target=_worker, args=(child, task, n, env_kwargs, os.getpid()),
+                                   daemon=True)
                 proc.start()
                 child.close()
                 self._conns.append(parent)

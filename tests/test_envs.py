@@ -57,3 +57,39 @@ def test_same_seed_same_task_and_workers_match_in_process():
 def test_vecenv_rejects_wrong_number_of_seeds():
     with VecEnv("push", 2, workers=0) as venv, pytest.raises(ValueError):
         venv.reset(np.array([1, 2, 3]))
+
+
+def test_workers_exit_when_their_parent_is_killed(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = ("import sys, time\n"
+              "from dgail.envs import VecEnv\n"
+              "venv = VecEnv('push', 2, workers=2)\n"
+              "print(' '.join(str(p.pid) for p in venv._procs), flush=True)\n"
+              "time.sleep(60)\n")
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    pids = [int(p) for p in proc.stdout.readline().split()]
+    assert len(pids) == 2
+    os.kill(proc.pid, signal.SIGKILL)  # the parent only, not its process group
+    proc.wait()
+    deadline = time.time() + 10
+    alive = pids
+    while alive and time.time() < deadline:
+        time.sleep(0.2)
+        alive = [p for p in pids if _alive(p)]
+    assert not alive, f"orphaned env workers {alive}"
+
+
+def _alive(pid):
+    import os
+
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    with open(f"/proc/{pid}/stat") as f:  # a zombie is dead for our purposes
+        return f.read().split()[2] != "Z"
