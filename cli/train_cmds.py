@@ -32,7 +32,15 @@ def train(
     reward_action: str = typer.Option("policy", "--reward-action",
                                       help="'policy': r = D(s, mu(s)) (eq. 15); 'stored': D(s, a)."),
     reward_form: str = typer.Option("d", "--reward-form", help="d, -log(1-d) or logit."),
+    disc_lr: float = typer.Option(2e-3, "--disc-lr", help="Discriminator learning rate."),
+    grad_penalty: float = typer.Option(0.0, "--grad-penalty",
+                                       help="R1 gradient penalty on D at demo pairs (0: off)."),
     num_demos: Optional[int] = typer.Option(None, "--num-demos", help="Use the first N episodes."),
+    actor_on_demos: bool = typer.Option(False, "--actor-on-demos/--actor-on-exploration",
+                                        help="Actor loss on both halves (eq. 16: exploration)."),
+    action_loss_mean: str = typer.Option("policy", "--action-loss-mean",
+                                         help="'policy' (batch mean of mu) or 'stored'."),
+    random_eps: float = typer.Option(0.0, "--random-eps", help="P(uniform random action)."),
     n_envs: int = typer.Option(10, "--n-envs", help="Parallel envs = episodes per cycle."),
     cycles: int = typer.Option(10, help="Cycles per epoch."),
     test_episodes: int = typer.Option(100, "--test-episodes"),
@@ -69,10 +77,11 @@ def train(
                         buffer_episodes=buffer_episodes,
                         ddpg=DDPGConfig(polyak=polyak, adam_betas=(0.9, 0.99),
                                         matmul_dtype=matmul_dtype)),
-        disc=DiscriminatorConfig(reward_form=reward_form),
+        disc=DiscriminatorConfig(reward_form=reward_form, lr=disc_lr, grad_penalty=grad_penalty),
         zeta1=zeta1, zeta2=zeta2, zeta3=zeta3, updates_per_cycle=updates,
         disc_updates=disc_updates, batch_size=batch_size, noise_eps=noise,
-        reward_action=reward_action, num_demos=num_demos, demos=str(demos))
+        reward_action=reward_action, num_demos=num_demos, demos=str(demos),
+        actor_on_demos=actor_on_demos, action_loss_mean=action_loss_mean, random_eps=random_eps)
     cycles_per_epoch = saved["loop"]["cycles_per_epoch"] if resume is not None else cycles
     with epoch_progress(console, cycles_per_epoch, f"dgail {task}") as callbacks:
         run, rows = train_dgail(config, demos, out=out, run_dir=run_dir, resume=resume,

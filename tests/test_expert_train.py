@@ -82,3 +82,18 @@ def test_sigkill_mid_run_then_resume_loses_and_duplicates_nothing(tmp_path):
     assert [int(r["epoch"]) for r in rows(run)] == list(range(6))
     episodes = [int(r["episodes"]) for r in rows(run)]
     assert episodes == [4 * (i + 1) for i in range(6)]
+
+
+def test_report_writes_figure_table_and_csv(tmp_path, cli):
+    run = tmp_path / "run"
+    assert cli("expert", "train", "--epochs", "2", *TINY, "--run-dir", run).exit_code == 0
+    out = tmp_path / "report"
+    result = cli("report", run, "--out", out, "--labels", "tiny")
+    assert result.exit_code == 0, result.output
+    png = (out / "success.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+    table = (out / "milestones.md").read_text()
+    assert "| tiny | 2 | not reached |" in table
+    assert len((out / "curves.csv").read_text().splitlines()) == 3
+    result = cli("report", tmp_path / "nowhere", "--out", out)
+    assert result.exit_code == 2 and "not a run directory" in result.output
