@@ -20,7 +20,7 @@ import torch
 
 from dgail.algos.ddpg_her import DDPGHER, HERConfig
 from dgail.envs import VecEnv, make_env, rollout, task_seeds, task_spec
-from dgail.offpolicy import DDPG
+from dgail.offpolicy import DDPG, DDPGConfig, best_matmul_dtype
 from dgail.runs import RunDir
 from dgail.training import LoopConfig, config_to_json
 
@@ -49,8 +49,8 @@ def rollout_rate(n_envs: int = 16, workers: int = 2, rollouts: int = 4) -> float
         return rollouts * n_envs * 50 / (time.perf_counter() - start)
 
 
-def update_ms(batch: int, reps: int = 50) -> float:
-    agent = DDPG(task_spec("push"))
+def update_ms(batch: int, reps: int = 50, matmul_dtype: str = "float32") -> float:
+    agent = DDPG(task_spec("push"), DDPGConfig(matmul_dtype=matmul_dtype))
     rng = np.random.default_rng(0)
     sample = {"obs": rng.normal(size=(batch, 25)), "obs_next": rng.normal(size=(batch, 25)),
               "goal": rng.normal(size=(batch, 3)), "action": rng.uniform(-1, 1, (batch, 4)),
@@ -64,10 +64,11 @@ def update_ms(batch: int, reps: int = 50) -> float:
     return (time.perf_counter() - start) / reps * 1e3
 
 
-def ours_throughput(cycles: int, n_envs: int = 16) -> float:
+def ours_throughput(cycles: int, n_envs: int = 16, matmul_dtype: str = "float32") -> float:
     """Env steps/s of DDPGHER at one update of batch 256 per env step."""
     steps_per_cycle = n_envs * 50
-    config = HERConfig(loop=LoopConfig(task="push", n_envs=n_envs, workers=2, seed=0),
+    config = HERConfig(loop=LoopConfig(task="push", n_envs=n_envs, workers=2, seed=0,
+                                       ddpg=DDPGConfig(matmul_dtype=matmul_dtype)),
                        rollouts_per_cycle=1, updates_per_cycle=steps_per_cycle, batch_size=256)
     with tempfile.TemporaryDirectory() as tmp:
         trainer = DDPGHER(config, RunDir.create(f"{tmp}/run", config_to_json(config)))
@@ -119,17 +120,26 @@ def main() -> None:
     print(f"raw env (1 process, random actions):   {raw:8.0f} steps/s")
     coll = rollout_rate()
     print(f"rollout collection (16 envs, 2 procs): {coll:8.0f} steps/s  = {coll / raw:.2f}x raw")
+    fast = best_matmul_dtype()
     for batch in (256, 1024):
-        print(f"DDPG update, batch {batch:4d}:            {update_ms(batch):8.2f} ms")
+        line = f"DDPG update, batch {batch:4d}:            {update_ms(batch):8.2f} ms (float32)"
+        if fast != "float32":
+            line += f", {update_ms(batch, matmul_dtype=fast):.2f} ms ({fast} autocast)"
+        print(line)
     ours = ours_throughput(args.cycles)
-    print(f"dgail DDPG+HER, 1 update/step, b=256:  {ours:8.1f} env steps/s")
+    print(f"dgail DDPG+HER, 1 update/step, b=256:  {ours:8.1f} env steps/s (float32)")
+    ours_fast = ours_throughput(args.cycles, matmul_dtype=fast) if fast != "float32" else ours
+    if fast != "float32":
+        print(f"dgail DDPG+HER, 1 update/step, b=256:  {ours_fast:8.1f} env steps/s ({fast})")
     try:
         sb3 = sb3_throughput(args.sb3_steps)
     except ImportError:
         print("stable-baselines3 not installed: pip install -e '.[bench]'")
         return
     print(f"SB3 DDPG+HER,  1 update/step, b=256:  {sb3:8.1f} env steps/s")
-    print(f"ratio dgail / SB3 at equal work:       {ours / sb3:8.2f}x  (target >= 3x)")
+    print(f"ratio dgail / SB3 at equal work:       {ours / sb3:8.2f}x  float32 (target >= 3x)")
+    if fast != "float32":
+        print(f"ratio dgail / SB3 at equal work:       {ours_fast / sb3:8.2f}x  {fast} autocast")
 
 
 if __name__ == "__main__":

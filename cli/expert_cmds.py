@@ -96,9 +96,10 @@ def expert_export(
     run_dir: Path = typer.Argument(..., help="A finished expert run directory."),
     out: Path = typer.Argument(..., help="Policy file to write (.safetensors)."),
     episodes: int = typer.Option(1000, help="Held-out episodes to measure and record."),
+    checkpoint: str = typer.Option("best", help="best (by monitor success) or last."),
     force: bool = typer.Option(False, help="Overwrite an existing file."),
 ):
-    """Write the run's best policy as a standalone expert, with its held-out success measured."""
+    """Write a run's policy as a standalone expert, with its held-out success measured."""
     from dgail.checkpoints import PolicyCheckpoint, save_checkpoint
     from dgail.errors import DgailError
     from dgail.expert import evaluate_expert
@@ -107,10 +108,15 @@ def expert_export(
     run = RunDir.open(run_dir)
     if out.exists() and not force:
         raise DgailError(f"{out}: exists; pass --force to overwrite")
-    policy = PolicyCheckpoint(run.best_ckpt)
-    result = evaluate_expert(policy.spec.task, str(run.best_ckpt), episodes)
+    if checkpoint not in ("best", "last"):
+        raise DgailError(f"--checkpoint must be best or last, not {checkpoint!r}")
+    path = run.best_ckpt if checkpoint == "best" else run.last_ckpt
+    policy = PolicyCheckpoint(path)
+    result = evaluate_expert(policy.spec.task, str(path), episodes)
     print_eval_table(result, f"expert {policy.spec.task}")
-    meta = {k: v for k, v in policy.meta.items() if k not in ("optimizers", "format_version")}
+    drop = ("optimizers", "format_version", "rng", "extra", "replay_total")
+    meta = {k: v for k, v in policy.meta.items() if k not in drop}
+    meta["kind"] = "policy"
     meta["measured"] = {**meta.get("measured", {}), "heldout": result}
     meta["source_run"] = str(run.path)
     save_checkpoint(out, meta, {"actor": policy.actor})

@@ -24,7 +24,7 @@ def train(
     zeta1: float = typer.Option(1.0, help="Weight of -Q in the actor loss."),
     zeta2: float = typer.Option(20.0, help="Weight of the IM loss -log D(s, mu(s))."),
     zeta3: float = typer.Option(1.0, help="Weight of the action loss."),
-    updates: int = typer.Option(40, help="N: learning iterations per cycle."),
+    updates: int = typer.Option(120, help="N: learning iterations per cycle."),
     disc_updates: int = typer.Option(1, "--disc-updates", help="N_d: D steps per iteration."),
     batch_size: int = typer.Option(256, "--batch-size", help="Samples from each buffer."),
     noise: float = typer.Option(0.1, help="Gaussian exploration noise std."),
@@ -36,7 +36,7 @@ def train(
     grad_penalty: float = typer.Option(0.0, "--grad-penalty",
                                        help="R1 gradient penalty on D at demo pairs (0: off)."),
     num_demos: Optional[int] = typer.Option(None, "--num-demos", help="Use the first N episodes."),
-    actor_on_demos: bool = typer.Option(False, "--actor-on-demos/--actor-on-exploration",
+    actor_on_demos: bool = typer.Option(True, "--actor-on-demos/--actor-on-exploration",
                                         help="Actor loss on both halves (eq. 16: exploration)."),
     action_loss_mean: str = typer.Option("policy", "--action-loss-mean",
                                          help="'policy' (batch mean of mu) or 'stored'."),
@@ -46,7 +46,9 @@ def train(
     test_episodes: int = typer.Option(100, "--test-episodes"),
     buffer_episodes: int = typer.Option(10_000, "--buffer-episodes"),
     workers: int = typer.Option(2),
-    matmul_dtype: str = typer.Option("float32", "--matmul-dtype", help="float32 or bfloat16."),
+    matmul_dtype: str = typer.Option("auto", "--matmul-dtype",
+                                     help="float32, bfloat16, or auto (bfloat16 if the CPU has "
+                                          "AMX/AVX512-BF16)."),
     out: Path = typer.Option(Path("runs")),
     run_dir: Optional[Path] = typer.Option(None, "--run-dir"),
     resume: Optional[Path] = typer.Option(None, help="Continue the run in this directory."),
@@ -71,6 +73,10 @@ def train(
                       f"(recorded once, then cached)")
         demos = default_demos(task)
     task = env or load_demos(demos).task
+    if matmul_dtype == "auto":
+        from dgail.offpolicy import best_matmul_dtype
+
+        matmul_dtype = best_matmul_dtype()
     config = DGAILConfig(
         loop=LoopConfig(task=task, epochs=epochs, cycles_per_epoch=cycles, n_envs=n_envs,
                         workers=workers, test_episodes=test_episodes, seed=seed,

@@ -62,6 +62,15 @@ class DDPGConfig:
         return asdict(self)
 
 
+def best_matmul_dtype() -> str:
+    """'bfloat16' where the CPU has native bf16 matrix units (AMX or AVX512-BF16), else 'float32'."""
+    try:
+        flags = open("/proc/cpuinfo").read()
+    except OSError:
+        return "float32"
+    return "bfloat16" if ("amx_bf16" in flags or "avx512_bf16" in flags) else "float32"
+
+
 def env_reward(agent: "DDPG", batch: Batch) -> torch.Tensor:
     """Reward source: the (HER-relabelled) reward stored in the sampled batch."""
     return batch["reward"]

@@ -41,8 +41,9 @@ class DGAILConfig:
     """Weight of the IM loss -log D(s, mu(s))."""
     zeta3: float = 1.0
     """Weight of the action loss ||mu(s) - mean mu||^2."""
-    updates_per_cycle: int = 40
-    """N: learning iterations per cycle (the paper leaves it open)."""
+    updates_per_cycle: int = 120
+    """N: learning iterations per cycle (the paper leaves it open; 120 learnt push faster than
+    40 in our measurements, docs/RESULTS.md)."""
     disc_updates: int = 1
     """N_d: discriminator steps per learning iteration."""
     batch_size: int = 256
@@ -57,8 +58,10 @@ class DGAILConfig:
     """'policy': r = D(s, mu(s)) as eq. (15); 'stored': r = D(s, a) of the replayed pair."""
     action_loss_mean: str = "policy"
     """Mean in the action loss: 'policy' (batch mean of mu(s)) or 'stored' (of replayed actions)."""
-    actor_on_demos: bool = False
-    """Also apply the actor loss to the demonstration half (eq. 16 uses exploration pairs only)."""
+    actor_on_demos: bool = True
+    """Apply the actor loss to the demonstration half too. Eq. (16) uses exploration pairs only
+    (False); on demo states D can only tell the policy's action from the expert's, so the IM loss
+    there is a direct imitation signal, and it learnt push faster (docs/RESULTS.md)."""
     num_demos: int | None = None
     """Use only the first N demonstration episodes (None: all)."""
     demos: str | None = None
