@@ -40,16 +40,16 @@ def test_round_trip_equals_what_the_expert_did(push_demos):
     assert demos.n_episodes == 12 and demos.observations.shape == (12, 51, 25)
     assert demos.actions.shape == (12, 50, 4) and demos.eef_pos.shape == (12, 51, 3)
     np.testing.assert_array_equal(demos.seeds, task_seeds("record", 0, 12))
-    # re-run the expert on episode 3's task: same actions and states as recorded
-    expert = load_expert("push")
-    env = make_env("push")
-    obs, _ = env.reset(seed=int(demos.seeds[3]))
-    for t in range(50):
-        np.testing.assert_allclose(obs["observation"], demos.observations[3, t], atol=1e-6)
-        action = expert.act(obs["observation"][None], obs["desired_goal"][None])[0]
-        np.testing.assert_allclose(action, demos.actions[3, t], atol=1e-6)
-        obs, reward, _, _, info = env.step(action)
-        assert reward == demos.rewards[3, t] and info["is_success"] == demos.is_success[3, t]
+    # re-run the expert on the first batch of tasks (same batch of 6 as the recording, so the
+    # same float operations): states, actions, rewards and successes are reproduced exactly
+    from dgail.envs import VecEnv, rollout
+
+    with VecEnv("push", 6, workers=0) as venv:
+        again = rollout(venv, load_expert("push"), demos.seeds[:6])
+    np.testing.assert_array_equal(again["observation"], demos.observations[:6])
+    np.testing.assert_array_equal(again["action"], demos.actions[:6])
+    np.testing.assert_array_equal(again["env_reward"], demos.rewards[:6])
+    np.testing.assert_array_equal(again["is_success"], demos.is_success[:6])
 
 
 def test_success_rate_attribute_matches_episodes(push_demos, cli):
@@ -76,8 +76,10 @@ def test_replaying_a_reset_seed_reproduces_the_first_observation(push_demos):
     env = make_env("push")
     for i in (0, 7):
         obs, _ = env.reset(seed=int(demos.seeds[i]))
-        np.testing.assert_array_equal(obs["observation"], demos.observations[i, 0])
-        np.testing.assert_array_equal(obs["desired_goal"], demos.desired_goals[i, 0])
+        # stored as float32
+        np.testing.assert_array_equal(obs["observation"].astype(np.float32), demos.observations[i, 0])
+        np.testing.assert_array_equal(obs["desired_goal"].astype(np.float32),
+                                      demos.desired_goals[i, 0])
 
 
 def test_existing_output_is_not_overwritten(push_demos, cli):
