@@ -38,25 +38,21 @@ class Actor(nn.Module):
         return self.max_action * torch.tanh(run_mlp(self.net, x))
 
 
-class Critic(nn.Module):
+class StateActionMLP(nn.Module):
+    """f(s|g, a) -> scalar, the shape shared by the critic and the discriminator."""
+
+    def __init__(self, input_dim: int, action_dim: int, max_action: float = 1.0, hidden=HIDDEN):
+        super().__init__()
+        self.net = mlp(input_dim + action_dim, 1, hidden)
+        self.max_action = max_action
+
+    def forward(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return run_mlp(self.net, torch.cat([x, action / self.max_action], dim=-1)).squeeze(-1)
+
+
+class Critic(StateActionMLP):
     """Q(s|g, a): linear output."""
 
-    def __init__(self, input_dim: int, action_dim: int, max_action: float = 1.0, hidden=HIDDEN):
-        super().__init__()
-        self.net = mlp(input_dim + action_dim, 1, hidden)
-        self.max_action = max_action
 
-    def forward(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        return run_mlp(self.net, torch.cat([x, action / self.max_action], dim=-1)).squeeze(-1)
-
-
-class Discriminator(nn.Module):
+class Discriminator(StateActionMLP):
     """D(s|g, a) as a logit; D = sigmoid(logit), applied in the losses for numerical stability."""
-
-    def __init__(self, input_dim: int, action_dim: int, max_action: float = 1.0, hidden=HIDDEN):
-        super().__init__()
-        self.net = mlp(input_dim + action_dim, 1, hidden)
-        self.max_action = max_action
-
-    def forward(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        return run_mlp(self.net, torch.cat([x, action / self.max_action], dim=-1)).squeeze(-1)
