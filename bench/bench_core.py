@@ -22,7 +22,8 @@ from dgail.algos.ddpg_her import DDPGHER, HERConfig
 from dgail.envs import VecEnv, make_env, rollout, task_seeds, task_spec
 from dgail.offpolicy import DDPG, DDPGConfig, best_matmul_dtype
 from dgail.runs import RunDir
-from dgail.training import LoopConfig, config_to_json
+from dgail.configs import to_dict
+from dgail.training import LoopConfig
 
 
 def raw_env_rate(steps: int = 3000) -> float:
@@ -71,7 +72,7 @@ def ours_throughput(cycles: int, n_envs: int = 16, matmul_dtype: str = "float32"
                                        ddpg=DDPGConfig(matmul_dtype=matmul_dtype)),
                        rollouts_per_cycle=1, updates_per_cycle=steps_per_cycle, batch_size=256)
     with tempfile.TemporaryDirectory() as tmp:
-        trainer = DDPGHER(config, RunDir.create(f"{tmp}/run", config_to_json(config)))
+        trainer = DDPGHER(config, RunDir.create(f"{tmp}/run", to_dict(config)))
         trainer.venv = VecEnv("push", n_envs, workers=2)
         try:
             trainer.cycle()  # warm-up (first cycle also fills the buffer)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
@@ -16,6 +16,7 @@ import numpy as np
 import torch
 
 from dgail import __version__
+from dgail.configs import from_dict, to_dict
 from dgail.checkpoints import (PolicyCheckpoint, load_module, load_optimizer, policy_meta,
                                read_checkpoint, save_checkpoint)
 from dgail.envs import EPISODE_STEPS, VecEnv, rollout, task_seeds, task_spec
@@ -152,7 +153,7 @@ class Trainer:
     def _meta(self, kind: str) -> dict[str, Any]:
         return policy_meta(self.agent, {
             "kind": kind, "method": self.method, "dgail_version": __version__,
-            "config": config_to_json(self.config), "epoch": self.epoch,
+            "config": to_dict(self.config), "epoch": self.epoch,
             "episodes": self.episodes, "command": self.run.config().get("command"),
         })
 
@@ -214,10 +215,6 @@ def _concat(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
-def config_to_json(config) -> dict:
-    return asdict(config)
-
-
 def launch(make_trainer: Callable[[Any, RunDir], Trainer], config, method: str,
            out: str | Path = "runs", run_dir: str | Path | None = None,
            resume: str | Path | None = None, callbacks: Callbacks = Callbacks(),
@@ -227,7 +224,6 @@ def launch(make_trainer: Callable[[Any, RunDir], Trainer], config, method: str,
     On resume the saved config is used, except that `epochs` may be raised to train longer."""
     from dataclasses import replace
 
-    from dgail.configs import from_dict
 
     if resume is not None:
         run = RunDir.open(resume)
@@ -239,7 +235,7 @@ def launch(make_trainer: Callable[[Any, RunDir], Trainer], config, method: str,
             trainer.resume()
     else:
         path = run_dir or new_run_dir(out, method, config.loop.task, config.loop.seed)
-        run = RunDir.create(path, config_to_json(config), command)
+        run = RunDir.create(path, to_dict(config), command)
         trainer = make_trainer(config, run)
     return run, trainer.train(callbacks)
 
