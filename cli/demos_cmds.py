@@ -7,11 +7,11 @@ from typing import Optional
 
 import numpy as np
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.markup import escape
 from rich.table import Table
 
 from cli.main import console, demos_app, err_console, user_errors
+from cli.progress import RecordProgress
 
 
 @demos_app.command("record")
@@ -48,26 +48,10 @@ def demos_record(
 
         require_lerobot()
         check_export_target(out, force)
-    progress = Progress(TextColumn("[bold]recording"), BarColumn(), MofNCompleteColumn(),
-                        TextColumn("{task.fields[status]}"), TimeElapsedColumn(), console=console)
-    start = {}
-
-    def on_batch(kept, attempted, successes):
-        import time
-
-        if "bar" not in start:  # started here, after record_demos checked its inputs
-            progress.start()
-            start["bar"] = progress.add_task("record", total=n, status="")
-        now = time.perf_counter()
-        start.setdefault("t", (now, attempted))
-        t0, a0 = start["t"]
-        rate = (attempted - a0) / (now - t0) if now > t0 else 0.0
-        sr = successes / attempted if attempted else 0.0
-        progress.update(start["bar"], completed=min(kept, n),
-                        status=f"{rate:5.1f} episodes/s  success {100 * sr:.1f} %")
+    progress = RecordProgress(console, n)
 
     try:
-        path = record_demos(config, h5_out, force=force, resume=resume, on_batch=on_batch)
+        path = record_demos(config, h5_out, force=force, resume=resume, on_batch=progress)
     except KeyboardInterrupt:
         progress.stop()
         err_console.print(f"interrupted: completed episodes are kept; run the same command with "

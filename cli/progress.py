@@ -37,3 +37,33 @@ def epoch_progress(console: Console, cycles_per_epoch: int, label: str):
 
     with progress:
         yield Callbacks(on_start=on_start, on_cycle=on_cycle, on_epoch=on_epoch)
+
+
+class RecordProgress:
+    """A bar over kept episodes with episodes/s and the running success rate; it starts on the
+    first report, i.e. after the recorder has checked its inputs (so errors print cleanly)."""
+
+    def __init__(self, console: Console, total: int):
+        self.total = total
+        self.progress = Progress(TextColumn("[bold]recording"), BarColumn(), MofNCompleteColumn(),
+                                 TextColumn("{task.fields[status]}"), TimeElapsedColumn(),
+                                 console=console)
+        self.bar = None
+        self.t0 = None
+
+    def __call__(self, kept: int, attempted: int, successes: int) -> None:
+        import time
+
+        now = time.perf_counter()
+        if self.bar is None:
+            self.progress.start()
+            self.bar = self.progress.add_task("record", total=self.total, status="")
+            self.t0 = (now, attempted)
+        t0, a0 = self.t0
+        rate = (attempted - a0) / (now - t0) if now > t0 else 0.0
+        success = successes / attempted if attempted else 0.0
+        self.progress.update(self.bar, completed=min(kept, self.total),
+                             status=f"{rate:5.1f} episodes/s  success {100 * success:.1f} %")
+
+    def stop(self) -> None:
+        self.progress.stop()

@@ -71,7 +71,13 @@ def train(
         task = env or "push"
         console.print(f"no --demos: using 1000 demonstrations of the builtin {task} expert "
                       f"(recorded once, then cached)")
-        demos = default_demos(task)
+        from cli.progress import RecordProgress
+
+        progress = RecordProgress(console, 1000)
+        try:
+            demos = default_demos(task, on_batch=progress)
+        finally:
+            progress.stop()
     task = env or load_demos(demos).task
     if matmul_dtype == "auto":
         from dgail.offpolicy import best_matmul_dtype
