@@ -200,8 +200,8 @@ class VecEnv:
             ctx = mp.get_context("fork")
             for n in self._splits:
                 parent, child = ctx.Pipe()
-                proc = ctx.Process(target=_worker, args=(child, task, n, env_kwargs, os.getpid()),
-                                   daemon=True)
+                proc = ctx.Process(target=_worker, daemon=True,
+                                   args=(child, task, n, env_kwargs, os.getpid()))
                 proc.start()
                 child.close()
                 self._conns.append(parent)

@@ -32,12 +32,11 @@ def test_same_seed_same_task_and_workers_match_in_process():
     seeds = np.array([11, 12, 11, 13])
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1, 1, size=(50, 4, 4)).astype(np.float32)
-    step = iter(range(50))
     results = []
     for workers in (0, 2):
-        step = iter(range(50))
+        steps = iter(actions)
         with VecEnv("push", 4, workers=workers) as venv:
-            results.append(rollout(venv, lambda o, g: actions[next(step)], seeds))
+            results.append(rollout(venv, lambda o, g, steps=steps: next(steps), seeds))
     a, b = results
     # same reset seed -> same object and goal
     np.testing.assert_array_equal(a["desired_goal"][0, 0], a["desired_goal"][2, 0])
