@@ -7,7 +7,6 @@ from pathlib import Path
 from dgail.algos.ddpg_her import DDPGHER, HERConfig
 from dgail.checkpoints import PolicyCheckpoint, builtin_policy, resolve_policy_path
 from dgail.envs import env_id
-from dgail.errors import DgailError
 from dgail.evaluation import evaluate_checkpoint
 from dgail.training import Callbacks, launch
 
