@@ -73,8 +73,8 @@ def plot_success(curves: list[Curve], out: str | Path, title: str = "", x: str =
     ax.set_xlabel({"epoch": "epoch", "episodes": "training episodes",
                    "minutes": "wall-clock minutes"}[x])
     ax.set_ylabel("success rate")
-    ax.text(0.01, 0.99, f"thin: per epoch, thick: EWMA (beta = {beta})", transform=ax.transAxes,
-            fontsize=7, va="top", color="dimgrey")
+    ax.text(0.01, 0.02, f"thin: per epoch, thick: EWMA (beta = {beta})", transform=ax.transAxes,
+            fontsize=7, va="bottom", color="dimgrey")
     ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
