@@ -9,7 +9,7 @@ import typer
 from rich.table import Table
 
 from cli.main import console, expert_app, invoked_command, user_errors, write_json_out
-from cli.progress import epoch_progress
+from cli.progress import epoch_progress, print_run_summary
 
 
 @expert_app.command("train")
@@ -55,9 +55,7 @@ def expert_train(
     with epoch_progress(console, cycles_per_epoch, f"expert {env}") as callbacks:
         run, rows = train_expert(config, out=out, run_dir=run_dir, resume=resume,
                                  callbacks=callbacks, command=invoked_command(ctx))
-    last = rows[-1] if rows else {}
-    console.print(f"run directory: {run.path}  (epochs {len(rows)}, last success "
-                  f"{last.get('eval/success_rate', 'n/a')})")
+    print_run_summary(console, run, rows)
 
 
 @expert_app.command("eval")

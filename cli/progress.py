@@ -67,3 +67,10 @@ class RecordProgress:
 
     def stop(self) -> None:
         self.progress.stop()
+
+
+def print_run_summary(console: Console, run, rows: list[dict]) -> None:
+    """One line after a training command: where the run is and how it ended."""
+    last = rows[-1] if rows else {}
+    console.print(f"run directory: {run.path}  (epochs {len(rows)}, last success "
+                  f"{last.get('eval/success_rate', 'n/a')})")

@@ -8,7 +8,7 @@ from typing import Optional
 import typer
 
 from cli.main import app, console, invoked_command, user_errors, write_json_out
-from cli.progress import epoch_progress
+from cli.progress import epoch_progress, print_run_summary
 
 
 @app.command("train")
@@ -98,9 +98,7 @@ def train(
     with epoch_progress(console, cycles_per_epoch, f"dgail {task}") as callbacks:
         run, rows = train_dgail(config, demos, out=out, run_dir=run_dir, resume=resume,
                                 callbacks=callbacks, command=invoked_command(ctx))
-    last = rows[-1] if rows else {}
-    console.print(f"run directory: {run.path}  (epochs {len(rows)}, last success "
-                  f"{last.get('eval/success_rate', 'n/a')})")
+    print_run_summary(console, run, rows)
 
 
 @app.command("eval")
