@@ -11,63 +11,80 @@ from cli.main import app, console, invoked_command, user_errors, write_json_out
 from cli.progress import epoch_progress, print_run_summary
 
 
+def _opt(help_text: str, *flags: str):
+    """An option that is None unless given, so each method keeps its own default."""
+    return typer.Option(None, *flags, help=help_text)
+
+
 @app.command("train")
 @user_errors
 def train(
     ctx: typer.Context,
+    method: str = typer.Option("dgail", help="dgail, ddpg-her, ddpgfd, ddpg-gail or sgail "
+                                             "(docs/methods.md)."),
     demos: Optional[Path] = typer.Option(
         None, help="Demonstrations (.h5 or LeRobot dir). Default: recorded once from the builtin "
                    "expert and cached."),
     env: Optional[str] = typer.Option(None, "--env", help="Task (default: the dataset's, or push)."),
     epochs: int = typer.Option(50, help="Epochs of 100 episodes (n-envs x cycles)."),
     seed: int = typer.Option(0),
-    zeta1: float = typer.Option(1.0, help="Weight of -Q in the actor loss."),
-    zeta2: float = typer.Option(20.0, help="Weight of the IM loss -log D(s, mu(s))."),
-    zeta3: float = typer.Option(1.0, help="Weight of the action loss."),
-    updates: int = typer.Option(120, help="N: learning iterations per cycle."),
-    disc_updates: int = typer.Option(1, "--disc-updates", help="N_d: D steps per iteration."),
-    batch_size: int = typer.Option(256, "--batch-size", help="Samples from each buffer."),
-    noise: float = typer.Option(0.1, help="Gaussian exploration noise std."),
-    polyak: float = typer.Option(0.95, help="Target update: 1 - delta."),
-    reward_action: str = typer.Option("policy", "--reward-action",
-                                      help="'policy': r = D(s, mu(s)) (eq. 15); 'stored': D(s, a)."),
-    reward_form: str = typer.Option("d", "--reward-form", help="d, -log(1-d) or logit."),
-    disc_lr: float = typer.Option(2e-3, "--disc-lr", help="Discriminator learning rate."),
-    grad_penalty: float = typer.Option(0.0, "--grad-penalty",
-                                       help="R1 gradient penalty on D at demo pairs (0: off)."),
-    num_demos: Optional[int] = typer.Option(None, "--num-demos", help="Use the first N episodes."),
-    actor_on_demos: bool = typer.Option(True, "--actor-on-demos/--actor-on-exploration",
-                                        help="Actor loss on both halves (eq. 16: exploration)."),
-    action_loss_mean: str = typer.Option("policy", "--action-loss-mean",
-                                         help="'policy' (batch mean of mu) or 'stored'."),
-    random_eps: float = typer.Option(0.0, "--random-eps", help="P(uniform random action)."),
-    n_envs: int = typer.Option(10, "--n-envs", help="Parallel envs = episodes per cycle."),
-    cycles: int = typer.Option(10, help="Cycles per epoch."),
-    test_episodes: int = typer.Option(100, "--test-episodes"),
-    buffer_episodes: int = typer.Option(10_000, "--buffer-episodes"),
-    workers: int = typer.Option(2),
-    matmul_dtype: str = typer.Option("auto", "--matmul-dtype",
-                                     help="float32, bfloat16, or auto (bfloat16 if the CPU has "
-                                          "AMX/AVX512-BF16)."),
+    zeta1: Optional[float] = _opt("Weight of -Q in the actor loss (dgail: 1)."),
+    zeta2: Optional[float] = _opt("Weight of the IM loss -log D(s, mu(s)) (dgail: 20)."),
+    zeta3: Optional[float] = _opt("Weight of the action loss (dgail: 1)."),
+    updates: Optional[int] = _opt("N: learning iterations per cycle (off-policy: 120)."),
+    disc_updates: Optional[int] = _opt("N_d: D steps per iteration (sgail: per rollout).",
+                                       "--disc-updates"),
+    batch_size: Optional[int] = _opt("Samples from each buffer (256).", "--batch-size"),
+    noise: Optional[float] = _opt("Gaussian exploration noise std (dgail 0.1, HER 0.2)."),
+    random_eps: Optional[float] = _opt("P(uniform random action) (dgail 0, HER 0.3).",
+                                       "--random-eps"),
+    polyak: Optional[float] = _opt("Target update: 1 - delta (0.95)."),
+    reward_action: Optional[str] = _opt("'policy': r = D(s, mu(s)) (eq. 15); 'stored': D(s, a).",
+                                        "--reward-action"),
+    reward_form: Optional[str] = _opt("d (dgail), -log(1-d) (sgail) or logit.", "--reward-form"),
+    disc_lr: Optional[float] = _opt("Discriminator learning rate (2e-3).", "--disc-lr"),
+    grad_penalty: Optional[float] = _opt("R1 gradient penalty on D at demo pairs (0: off).",
+                                         "--grad-penalty"),
+    num_demos: Optional[int] = _opt("Use the first N demonstration episodes.", "--num-demos"),
+    demo_ratio: Optional[float] = _opt("Demo samples per exploration sample (1).", "--demo-ratio"),
+    bc_weight: Optional[float] = _opt("ddpgfd: BC loss with Q-filter weight (0: off).",
+                                      "--bc-weight"),
+    her_k: Optional[int] = _opt("HER relabelled goals per real goal (4).", "--her-k"),
+    n_steps: Optional[int] = _opt("sgail: PPO rollout steps per env (500).", "--n-steps"),
+    actor_on_demos: Optional[bool] = typer.Option(
+        None, "--actor-on-demos/--actor-on-exploration",
+        help="dgail: actor loss on both halves (default) or exploration only (eq. 16)."),
+    action_loss_mean: Optional[str] = _opt("'policy' (batch mean of mu) or 'stored'.",
+                                           "--action-loss-mean"),
+    n_envs: Optional[int] = _opt("Parallel envs = episodes per cycle (10).", "--n-envs"),
+    cycles: Optional[int] = _opt("Cycles per epoch (10; sgail 1)."),
+    test_episodes: Optional[int] = _opt("Evaluation episodes per epoch (100).", "--test-episodes"),
+    buffer_episodes: Optional[int] = _opt("Replay capacity in episodes (10000).",
+                                          "--buffer-episodes"),
+    workers: Optional[int] = _opt("Processes stepping the envs (2)."),
+    matmul_dtype: Optional[str] = _opt("float32, bfloat16, or auto (default: bfloat16 if the CPU "
+                                       "has AMX/AVX512-BF16).", "--matmul-dtype"),
     out: Path = typer.Option(Path("runs")),
     run_dir: Optional[Path] = typer.Option(None, "--run-dir"),
     resume: Optional[Path] = typer.Option(None, help="Continue the run in this directory."),
 ):
-    """Learn a task from demonstrations with DGAIL, never using the environment's reward."""
-    from dgail.algos.dgail import DGAILConfig
+    """Learn a task: DGAIL from demonstrations (never the env's reward) or a baseline."""
     from dgail.data import load_demos
-    from dgail.discriminator import DiscriminatorConfig
-    from dgail.offpolicy import DDPGConfig
-    from dgail.train import default_demos, train_dgail
-    from dgail.training import LoopConfig
+    from dgail.train import build_config, default_demos, get_method
+    from dgail.train import train as train_method
 
+    options = {k: v for k, v in ctx.params.items()
+               if k not in ("method", "demos", "env", "out", "run_dir", "resume")}
     if resume is not None:
         from dgail.runs import RunDir
 
         saved = RunDir.open(resume).config()
-        demos = Path(saved["demos"]) if demos is None else demos
+        method = saved.get("method", "dgail")
+        if demos is None and saved.get("demos"):
+            demos = Path(saved["demos"])
         env = saved["loop"]["task"]
-    if demos is None:
+    spec = get_method(method)
+    if spec.needs_demos and demos is None:
         task = env or "push"
         console.print(f"no --demos: using 1000 demonstrations of the builtin {task} expert "
                       f"(recorded once, then cached)")
@@ -78,26 +95,19 @@ def train(
             demos = default_demos(task, on_batch=progress)
         finally:
             progress.stop()
-    task = env or load_demos(demos).task
-    if matmul_dtype == "auto":
+    task = env or (load_demos(demos).task if demos is not None else "push")
+    if options.get("matmul_dtype") in (None, "auto") and "matmul_dtype" in spec.options:
         from dgail.offpolicy import best_matmul_dtype
 
-        matmul_dtype = best_matmul_dtype()
-    config = DGAILConfig(
-        loop=LoopConfig(task=task, epochs=epochs, cycles_per_epoch=cycles, n_envs=n_envs,
-                        workers=workers, test_episodes=test_episodes, seed=seed,
-                        buffer_episodes=buffer_episodes,
-                        ddpg=DDPGConfig(polyak=polyak, adam_betas=(0.9, 0.99),
-                                        matmul_dtype=matmul_dtype)),
-        disc=DiscriminatorConfig(reward_form=reward_form, lr=disc_lr, grad_penalty=grad_penalty),
-        zeta1=zeta1, zeta2=zeta2, zeta3=zeta3, updates_per_cycle=updates,
-        disc_updates=disc_updates, batch_size=batch_size, noise_eps=noise,
-        reward_action=reward_action, num_demos=num_demos, demos=str(demos),
-        actor_on_demos=actor_on_demos, action_loss_mean=action_loss_mean, random_eps=random_eps)
-    cycles_per_epoch = saved["loop"]["cycles_per_epoch"] if resume is not None else cycles
-    with epoch_progress(console, cycles_per_epoch, f"dgail {task}") as callbacks:
-        run, rows = train_dgail(config, demos, out=out, run_dir=run_dir, resume=resume,
-                                callbacks=callbacks, command=invoked_command(ctx))
+        options["matmul_dtype"] = best_matmul_dtype()
+    elif options.get("matmul_dtype") == "auto":
+        options["matmul_dtype"] = None
+    config = build_config(method, task, options, demos=str(demos) if demos else None)
+    cycles_per_epoch = (saved["loop"]["cycles_per_epoch"] if resume is not None
+                        else config.loop.cycles_per_epoch)
+    with epoch_progress(console, cycles_per_epoch, f"{method} {task}") as callbacks:
+        run, rows = train_method(method, config, demos, out=out, run_dir=run_dir, resume=resume,
+                                 callbacks=callbacks, command=invoked_command(ctx))
     print_run_summary(console, run, rows)
 
 

@@ -155,6 +155,7 @@ class PolicyCheckpoint:
                              f"not {task!r}")
         try:
             arch = self.meta["architecture"]
+            output = {"mlp-relu-tanh": "tanh", "mlp-relu-clip": "clip"}[arch["actor"]]
             self.spec = TaskSpec(**self.meta["spec"])
             self.obs_norm = Normalizer.from_state_dict(self.meta["normalizers"]["obs"])
             self.goal_norm = Normalizer.from_state_dict(self.meta["normalizers"]["goal"])
@@ -164,7 +165,8 @@ class PolicyCheckpoint:
             raise DgailError(f"{self.path}: metadata is missing or has a bad field ({exc})") from None
         if self.obs_norm.size != self.spec.obs_dim or self.goal_norm.size != self.spec.goal_dim:
             raise DgailError(f"{self.path}: normaliser sizes do not match the task's shapes")
-        self.actor = Actor(self.spec.input_dim, self.spec.action_dim, self.spec.max_action, hidden)
+        self.actor = Actor(self.spec.input_dim, self.spec.action_dim, self.spec.max_action, hidden,
+                           output)
         load_module(self.actor, tensors, "actor", self.path)
         self.actor.eval()
 
@@ -188,7 +190,8 @@ def policy_meta(agent, extra: dict[str, Any] | None = None) -> dict[str, Any]:
         "task": agent.spec.task,
         "env_id": agent.spec.env_id,
         "spec": asdict(agent.spec),
-        "architecture": {"actor": "mlp-relu-tanh", "hidden": list(agent.config.hidden)},
+        "architecture": {"actor": f"mlp-relu-{getattr(agent, 'actor_output', 'tanh')}",
+                         "hidden": list(agent.config.hidden)},
         "clip_obs": agent.config.clip_obs,
         "normalizers": {name: n.state_dict() for name, n in agent.normalizers().items()},
         **(extra or {}),

@@ -263,12 +263,12 @@ def rollout(vec_env: VecEnv, policy: Policy, seeds: np.ndarray, steps: int = EPI
     action (N, T, act), env_reward (N, T), is_success (N, T) (after each step), seed (N,).
     The env reward is returned for reporting only; learners decide whether to use it.
     """
-    with _single_torch_thread(vec_env.workers > 0):
+    with single_torch_thread(vec_env.workers > 0):
         return _rollout(vec_env, policy, seeds, steps)
 
 
 @contextlib.contextmanager
-def _single_torch_thread(active: bool):
+def single_torch_thread(active: bool):
     """While worker processes step the envs, one torch thread for inference: idle intra-op
     threads spin and steal the cores the workers need (measured: ~1.5x fewer steps/s)."""
     import torch

@@ -26,16 +26,27 @@ def run_mlp(net: nn.Sequential, x: torch.Tensor) -> torch.Tensor:
         return net[-1](x.float())
 
 
-class Actor(nn.Module):
-    """mu(s|g): tanh output scaled to the action bound."""
+ACTOR_OUTPUTS = ("tanh", "clip")
 
-    def __init__(self, input_dim: int, action_dim: int, max_action: float = 1.0, hidden=HIDDEN):
+
+class Actor(nn.Module):
+    """mu(s|g): tanh output scaled to the action bound (DDPG), or the linear output clipped to it
+    ('clip': the deterministic action of a Gaussian policy such as PPO's)."""
+
+    def __init__(self, input_dim: int, action_dim: int, max_action: float = 1.0, hidden=HIDDEN,
+                 output: str = "tanh"):
         super().__init__()
+        if output not in ACTOR_OUTPUTS:
+            raise ValueError(f"actor output must be one of {ACTOR_OUTPUTS}, not {output!r}")
         self.net = mlp(input_dim, action_dim, hidden)
         self.max_action = max_action
+        self.output = output
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.max_action * torch.tanh(run_mlp(self.net, x))
+        y = run_mlp(self.net, x)
+        if self.output == "clip":
+            return y.clamp(-self.max_action, self.max_action)
+        return self.max_action * torch.tanh(y)
 
 
 class StateActionMLP(nn.Module):

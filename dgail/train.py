@@ -1,13 +1,16 @@
-"""Library entry points for learning from demonstrations (`dgail train`)."""
+"""Library entry points for `dgail train --method M`: one registry of methods, one way to build
+their configs from options, one launcher. Every method writes the same run directory."""
 
 from __future__ import annotations
 
+import dataclasses
 import os
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Callable
 
-from dgail.algos.dgail import DGAIL, DGAILConfig
-from dgail.data import load_demos
-from dgail.training import Callbacks, launch
+from dgail.errors import DgailError
+from dgail.training import Callbacks, LoopConfig, launch
 
 
 def demo_cache_dir() -> Path:
@@ -29,14 +32,143 @@ def default_demos(task: str, n: int = 1000, seed: int = 0, on_batch=None) -> Pat
     return path
 
 
-def train_dgail(config: DGAILConfig, demos: str | Path, out: str | Path = "runs",
-                run_dir: str | Path | None = None, resume: str | Path | None = None,
-                callbacks: Callbacks = Callbacks(), command: str | None = None):
-    """Train DGAIL on `demos` (an .h5 file or LeRobot directory); returns (run, metrics rows)."""
-    demo_data = load_demos(demos, task=config.loop.task)
-    config = config.resolved()
+# Options a user may set, and where each lives in a method's config (dotted field path).
+LOOP_OPTIONS = {
+    "epochs": "loop.epochs", "seed": "loop.seed", "n_envs": "loop.n_envs",
+    "cycles": "loop.cycles_per_epoch", "test_episodes": "loop.test_episodes",
+    "buffer_episodes": "loop.buffer_episodes", "workers": "loop.workers",
+}
+DDPG_OPTIONS = {"polyak": "loop.ddpg.polyak", "matmul_dtype": "loop.ddpg.matmul_dtype"}
+DISC_OPTIONS = {"reward_form": "disc.reward_form", "disc_lr": "disc.lr",
+                "grad_penalty": "disc.grad_penalty", "disc_updates": "disc_updates",
+                "num_demos": "num_demos"}
+DGAIL_OPTIONS = {
+    **LOOP_OPTIONS, **DDPG_OPTIONS, **DISC_OPTIONS,
+    "zeta1": "zeta1", "zeta2": "zeta2", "zeta3": "zeta3", "updates": "updates_per_cycle",
+    "batch_size": "batch_size", "noise": "noise_eps", "random_eps": "random_eps",
+    "reward_action": "reward_action", "actor_on_demos": "actor_on_demos",
+    "action_loss_mean": "action_loss_mean", "demo_ratio": "demo_ratio",
+}
+DDPG_GAIL_OPTIONS = {k: v for k, v in DGAIL_OPTIONS.items()
+                     if k not in ("zeta2", "zeta3", "actor_on_demos", "action_loss_mean")}
+HER_OPTIONS = {
+    **LOOP_OPTIONS, **DDPG_OPTIONS, "updates": "updates_per_cycle", "batch_size": "batch_size",
+    "noise": "noise_eps", "random_eps": "random_eps", "her_k": "her_k",
+}
+DDPGFD_OPTIONS = {**HER_OPTIONS, "demo_ratio": "demo_ratio", "bc_weight": "bc_weight",
+                  "num_demos": "num_demos"}
+SGAIL_OPTIONS = {**LOOP_OPTIONS, **DISC_OPTIONS, "n_steps": "n_steps"}
+
+# The loop every off-policy method in `dgail train` shares: an epoch is 10 cycles of 10 parallel
+# episodes (100 episodes, as in the paper), Adam betas (0.9, 0.99) as the paper's section 4.2.
+TRAIN_LOOP = LoopConfig(n_envs=10, cycles_per_epoch=10, buffer_episodes=10_000)
+
+
+@dataclass(frozen=True)
+class Method:
+    name: str
+    summary: str
+    needs_demos: bool
+    options: dict[str, str]
+    default_config: Callable[[], Any]
+    make_trainer: Callable[[Any, Any, Any], Any]
+    finalize: Callable[[Any], Any] = lambda config: config
+    """Applied after the options (e.g. DGAIL's target clip, DDPG-GAIL's fixed zetas)."""
+
+
+def _offpolicy_loop(**kw) -> LoopConfig:
+    return dataclasses.replace(TRAIN_LOOP, ddpg=dataclasses.replace(
+        TRAIN_LOOP.ddpg, adam_betas=(0.9, 0.99)), **kw)
+
+
+def _dgail_default():
+    from dgail.algos.dgail import DGAILConfig
+    return DGAILConfig(loop=_offpolicy_loop())
+
+
+def _her_default(cls):
+    # equal work to DGAIL: the same updates per cycle and batch per buffer
+    return lambda: cls(loop=_offpolicy_loop(), rollouts_per_cycle=1, updates_per_cycle=120,
+                       batch_size=256)
+
+
+def _methods() -> dict[str, Method]:
+    from dgail.algos.ddpg_gail import DDPGGAIL, ddpg_gail_config
+    from dgail.algos.ddpg_her import DDPGHER, HERConfig
+    from dgail.algos.ddpgfd import DDPGfD, DDPGfDConfig
+    from dgail.algos.dgail import DGAIL
+    from dgail.algos.sgail import SGAIL, SGAILConfig
+
+    return {m.name: m for m in [
+        Method("dgail", "DDPG generator, discriminator reward, IM and action losses",
+               True, DGAIL_OPTIONS, _dgail_default, DGAIL, lambda c: c.resolved()),
+        Method("ddpg-her", "DDPG + HER with the env's sparse reward, no demonstrations",
+               False, HER_OPTIONS, _her_default(HERConfig), lambda c, run, d: DDPGHER(c, run)),
+        Method("ddpgfd", "DDPG + HER over exploration and demonstration buffers, env reward",
+               True, DDPGFD_OPTIONS, _her_default(DDPGfDConfig), DDPGfD),
+        Method("ddpg-gail", "GAIL with a DDPG generator only (zeta2 = zeta3 = 0)",
+               True, DDPG_GAIL_OPTIONS, _dgail_default, DDPGGAIL,
+               lambda c: ddpg_gail_config(c).resolved()),
+        Method("sgail", "GAIL with a PPO generator (Stable-Baselines3)",
+               True, SGAIL_OPTIONS, SGAILConfig, SGAIL),
+    ]}
+
+
+METHOD_NAMES = ("dgail", "ddpg-her", "ddpgfd", "ddpg-gail", "sgail")
+
+
+def get_method(name: str) -> Method:
+    methods = _methods()
+    if name not in methods:
+        raise DgailError(f"unknown method {name!r}; choose one of {', '.join(METHOD_NAMES)}")
+    return methods[name]
+
+
+def _set_path(config, path: str, value):
+    head, _, rest = path.partition(".")
+    if rest:
+        return dataclasses.replace(config, **{head: _set_path(getattr(config, head), rest, value)})
+    return dataclasses.replace(config, **{head: value})
+
+
+def build_config(method: str, task: str, options: dict[str, Any], demos: str | None = None):
+    """The method's default config for `task`, with `options` (None values ignored) applied.
+    An option the method does not have is an error that names the method's options."""
+    spec = get_method(method)
+    config = _set_path(spec.default_config(), "loop.task", task)
+    given = {k: v for k, v in options.items() if v is not None}
+    wrong = sorted(set(given) - set(spec.options))
+    if wrong:
+        flags = ", ".join("--" + k.replace("_", "-") for k in wrong)
+        raise DgailError(f"{flags} does not apply to --method {method} (its options: "
+                         f"{', '.join('--' + k.replace('_', '-') for k in sorted(spec.options))})")
+    for key, value in given.items():
+        config = _set_path(config, spec.options[key], value)
+    if spec.needs_demos:
+        config = dataclasses.replace(config, demos=demos)
+    return spec.finalize(config)
+
+
+def train(method: str, config, demos: str | Path | None = None, out: str | Path = "runs",
+          run_dir: str | Path | None = None, resume: str | Path | None = None,
+          callbacks: Callbacks = Callbacks(), command: str | None = None):
+    """Train `method` (demonstrations from an .h5 file or LeRobot directory where it needs them);
+    returns (run, metrics rows)."""
+    from dgail.data import load_demos
+
+    spec = get_method(method)
+    demo_data = None
+    if spec.needs_demos:
+        if demos is None:
+            raise DgailError(f"--method {method} learns from demonstrations: give --demos")
+        demo_data = load_demos(demos, task=config.loop.task)
 
     def make(cfg, run):
-        return DGAIL(cfg, run, demo_data)
+        return spec.make_trainer(spec.finalize(cfg), run, demo_data)
 
-    return launch(make, config, "dgail", out, run_dir, resume, callbacks, command)
+    return launch(make, config, method, out, run_dir, resume, callbacks, command)
+
+
+def train_dgail(config, demos: str | Path, **kwargs):
+    """DGAIL on `demos`; see `train`."""
+    return train("dgail", config, demos, **kwargs)

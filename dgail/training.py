@@ -60,6 +60,9 @@ class Callbacks:
 
 class Trainer:
     method = "base"
+    uses_replay = True
+    """Off-policy methods keep an episode replay (persisted per epoch for resume); on-policy
+    ones (sgail) do not."""
 
     def __init__(self, config, run: RunDir):
         self.config, self.run = config, run
@@ -67,11 +70,12 @@ class Trainer:
         self.loop = loop
         self.spec = task_spec(loop.task)
         torch.manual_seed(loop.seed)
-        self.agent = DDPG(self.spec, loop.ddpg, seed=loop.seed, device=loop.device)
+        self.agent = self.make_agent()
         self.rng = np.random.default_rng(loop.seed)
         self.replay = EpisodeReplay(loop.buffer_episodes, EPISODE_STEPS, {
             "observation": self.spec.obs_dim, "achieved_goal": self.spec.goal_dim,
-            "desired_goal": self.spec.goal_dim, "action": self.spec.action_dim})
+            "desired_goal": self.spec.goal_dim, "action": self.spec.action_dim}) \
+            if self.uses_replay else None
         self.epoch = 0
         self.episodes = 0
         self.wall_time = 0.0
@@ -81,6 +85,11 @@ class Trainer:
         self.venv: VecEnv | None = None
 
     # ---------------------------------------------------------------- for subclasses
+    def make_agent(self):
+        """The learner: a DDPG agent unless a method brings its own (with the same interface for
+        acting, normalisers, modules and optimizers)."""
+        return DDPG(self.spec, self.loop.ddpg, seed=self.loop.seed, device=self.loop.device)
+
     def cycle(self) -> dict[str, float]:
         raise NotImplementedError
 
@@ -158,13 +167,15 @@ class Trainer:
         })
 
     def _persist(self, success: float) -> None:
-        self.run.save_replay_chunk(self.epoch - 1, _concat(self._new_episodes))
+        if self._new_episodes:
+            self.run.save_replay_chunk(self.epoch - 1, _concat(self._new_episodes))
         self._new_episodes = []
         modules, optimizers, extra_json = self.extra_state()
         meta = self._meta("training")
         meta.update({"wall_time": self.wall_time, "ewma_success": self.ewma_success,
                      "best_success": max(self.best_success, success),
-                     "replay_total": self.replay.total_stored, "rng": rng_state(self.rng),
+                     "replay_total": 0 if self.replay is None else self.replay.total_stored,
+                     "rng": rng_state(self.rng),
                      "extra": extra_json})
         save_checkpoint(self.run.last_ckpt, meta, {**self.agent.modules(), **modules},
                         {**self.agent.optimizers(), **optimizers})
@@ -187,12 +198,14 @@ class Trainer:
         self.wall_time, self.ewma_success = float(doc["wall_time"]), doc["ewma_success"]
         self.best_success = float(doc["best_success"])
         self.rng = restore_rng(doc["rng"])
+        self.restore_extra(tensors, doc)
+        if self.replay is None:
+            return
         chunks = self.run.load_replay_chunks(self.epoch, self.loop.buffer_episodes)
         n = sum(len(c["action"]) for c in chunks)
         self.replay.total_stored = int(doc["replay_total"]) - n
         for chunk in chunks:
             self.replay.store(chunk)
-        self.restore_extra(tensors, doc)
 
 
 def evaluate_policy(venv: VecEnv, policy, seeds: np.ndarray) -> dict[str, float]:
@@ -224,7 +237,6 @@ def launch(make_trainer: Callable[[Any, RunDir], Trainer], config, method: str,
     On resume the saved config is used, except that `epochs` may be raised to train longer."""
     from dataclasses import replace
 
-
     if resume is not None:
         run = RunDir.open(resume)
         saved = from_dict(type(config), run.config())
@@ -235,7 +247,7 @@ def launch(make_trainer: Callable[[Any, RunDir], Trainer], config, method: str,
             trainer.resume()
     else:
         path = run_dir or new_run_dir(out, method, config.loop.task, config.loop.seed)
-        run = RunDir.create(path, to_dict(config), command)
+        run = RunDir.create(path, {"method": method, **to_dict(config)}, command)
         trainer = make_trainer(config, run)
     return run, trainer.train(callbacks)
 

@@ -1,3 +1,4 @@
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -13,3 +14,19 @@ def cli():
         return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
 
     return invoke
+
+
+@pytest.fixture(scope="session")
+def demo_file(tmp_path_factory):
+    """Six real push episodes (a scripted reach-towards-the-block policy) in a real HDF5 file."""
+    from dgail.data.hdf5 import write_demos
+    from dgail.envs import VecEnv, rollout, task_seeds
+
+    def scripted(obs, goal):
+        return np.clip(np.concatenate([10 * (obs[:, 3:6] - obs[:, :3]), np.zeros((len(obs), 1))],
+                                      axis=1), -1, 1).astype(np.float32)
+
+    with VecEnv("push", 6, workers=0) as venv:
+        episodes = rollout(venv, scripted, task_seeds("record", 0, 6))
+    path = tmp_path_factory.mktemp("demos") / "scripted.h5"
+    return write_demos(path, episodes, {"task": "push", "env_id": "FetchPush-v4"})

@@ -12,24 +12,9 @@ import dgail.envs as envs
 from dgail.algos.dgail import DGAIL, DGAILConfig
 from dgail.configs import to_dict
 from dgail.data import read_demos
-from dgail.data.hdf5 import write_demos
-from dgail.envs import VecEnv, rollout, task_seeds
 from dgail.offpolicy import DDPGConfig
 from dgail.runs import RunDir
 from dgail.training import LoopConfig
-
-
-@pytest.fixture(scope="module")
-def demo_file(tmp_path_factory):
-    """Six real push episodes (a scripted reach-towards-the-block policy) in a real HDF5 file."""
-    def scripted(obs, goal):
-        return np.clip(np.concatenate([10 * (obs[:, 3:6] - obs[:, :3]), np.zeros((len(obs), 1))],
-                                      axis=1), -1, 1).astype(np.float32)
-
-    with VecEnv("push", 6, workers=0) as venv:
-        episodes = rollout(venv, scripted, task_seeds("record", 0, 6))
-    path = tmp_path_factory.mktemp("demos") / "scripted.h5"
-    return write_demos(path, episodes, {"task": "push", "env_id": "FetchPush-v4"})
 
 
 def tiny_config(ddpg=DDPGConfig(), **kw):

@@ -46,11 +46,16 @@ class DDPGHER(Trainer):
             self._update_normalizers(episodes)
         metrics = []
         for _ in range(cfg.updates_per_cycle):
-            sample = self.replay.sample(cfg.batch_size, self.rng, self.future_p, self.compute_reward)
-            metrics.append(self.agent.update(self.agent.to_batch(sample),
+            metrics.append(self.agent.update(self.agent.to_batch(self.sample_batch()),
                                              actor_terms=self.actor_terms))
         self.agent.soft_update()
-        return {f"train/{k}": float(np.mean([m[k] for m in metrics])) for k in metrics[0]}
+        keys = {k for m in metrics for k in m}
+        return {f"train/{k}": float(np.mean([m[k] for m in metrics if k in m])) for k in keys}
+
+    def sample_batch(self) -> dict[str, np.ndarray]:
+        """One HER-relabelled batch with the env's reward recomputed (DDPGfD adds demos)."""
+        cfg = self.config
+        return self.replay.sample(cfg.batch_size, self.rng, self.future_p, self.compute_reward)
 
     def _update_normalizers(self, episodes) -> None:
         """Statistics over the new episodes' transitions with HER goals, as the baselines do."""

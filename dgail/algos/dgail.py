@@ -20,11 +20,10 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import torch
 
+from dgail.algos.ddpgfd import demo_replay
 from dgail.data import Demos
 from dgail.discriminator import Discriminator, DiscriminatorConfig
-from dgail.envs import EPISODE_STEPS
 from dgail.errors import DgailError
-from dgail.replay import EpisodeReplay
 from dgail.training import LoopConfig, Trainer
 
 REWARD_ACTIONS = ("policy", "stored")
@@ -91,21 +90,10 @@ class DGAIL(Trainer):
 
     def __init__(self, config: DGAILConfig, run, demos: Demos):
         super().__init__(config, run)
-        if demos.task != self.loop.task:
-            raise DgailError(f"{demos.path}: demonstrations are for task {demos.task!r}, "
-                             f"not {self.loop.task!r}")
-        n = demos.n_episodes if config.num_demos is None else min(config.num_demos,
-                                                                   demos.n_episodes)
-        if n < 1:
-            raise DgailError(f"{demos.path}: no demonstration episodes to learn from")
-        if demos.actions.shape[1] != EPISODE_STEPS:
-            raise DgailError(f"{demos.path}: episodes have {demos.actions.shape[1]} steps, "
-                             f"expected {EPISODE_STEPS}")
-        arrays = {k: v[:n] for k, v in demos.episode_arrays().items()}
-        self.demo_buffer = EpisodeReplay(n, EPISODE_STEPS, {k: v.shape[-1] for k, v in arrays.items()})
-        self.demo_buffer.store(arrays)
-        self.demo_success_rate = float(demos.success[:n].mean())
-        self.agent.update_normalizers(arrays["observation"], arrays["desired_goal"])
+        self.demo_buffer, self.demo_success_rate = demo_replay(demos, self.loop.task,
+                                                               config.num_demos)
+        data = self.demo_buffer.data
+        self.agent.update_normalizers(data["observation"], data["desired_goal"])
         self.disc = Discriminator(self.spec, config.disc, seed=self.loop.seed,
                                   device=self.agent.device)
         self.demo_batch = max(1, int(round(config.batch_size * config.demo_ratio)))

@@ -1,0 +1,98 @@
+"""DDPGfD (Vecerik et al., 2017) as the DGAIL paper runs it: DDPG + HER over an exploration buffer
+and a demonstration buffer sampled at a fixed ratio, with the environment's sparse reward.
+
+It is DDPG+HER (`ddpg_her.DDPGHER`) plus a second, never-overwritten buffer of demonstrations:
+each update draws `batch_size` HER-relabelled transitions from the exploration buffer and
+`demo_ratio * batch_size` HER-relabelled transitions from the demonstrations. Optionally the
+behaviour-cloning loss with the Q-filter of Nair et al. (2018) is added to the actor loss on the
+demonstration rows: bc_weight * mean_demo ||mu(s) - a||^2 * [Q(s, a) > Q(s, mu(s))].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from dgail.algos.ddpg_her import DDPGHER, HERConfig
+from dgail.data import Demos
+from dgail.errors import DgailError
+from dgail.replay import EpisodeReplay
+
+
+@dataclass(frozen=True)
+class DDPGfDConfig(HERConfig):
+    demo_ratio: float = 1.0
+    """Demonstration transitions per exploration transition in each batch (paper: 1:1)."""
+    bc_weight: float = 0.0
+    """Weight of the behaviour-cloning loss on demonstration rows (Nair et al.); 0 = off."""
+    q_filter: bool = True
+    """Apply the BC loss only where the critic prefers the demonstrated action."""
+    num_demos: int | None = None
+    demos: str | None = None
+
+    def __post_init__(self):
+        if self.demo_ratio <= 0:
+            raise DgailError(f"demo_ratio must be > 0, not {self.demo_ratio}")
+        if self.bc_weight < 0:
+            raise DgailError(f"bc_weight must be >= 0, not {self.bc_weight}")
+
+
+def demo_replay(demos: Demos, task: str, num_demos: int | None) -> tuple[EpisodeReplay, float]:
+    """The first `num_demos` episodes of `demos` as a replay buffer, and their success rate."""
+    from dgail.envs import EPISODE_STEPS
+
+    if demos.task != task:
+        raise DgailError(f"{demos.path}: demonstrations are for task {demos.task!r}, not {task!r}")
+    n = demos.n_episodes if num_demos is None else min(num_demos, demos.n_episodes)
+    if n < 1:
+        raise DgailError(f"{demos.path}: no demonstration episodes to learn from")
+    if demos.actions.shape[1] != EPISODE_STEPS:
+        raise DgailError(f"{demos.path}: episodes have {demos.actions.shape[1]} steps, "
+                         f"expected {EPISODE_STEPS}")
+    arrays = {k: v[:n] for k, v in demos.episode_arrays().items()}
+    buffer = EpisodeReplay(n, EPISODE_STEPS, {k: v.shape[-1] for k, v in arrays.items()})
+    buffer.store(arrays)
+    return buffer, float(demos.success[:n].mean())
+
+
+class DDPGfD(DDPGHER):
+    method = "ddpgfd"
+
+    def __init__(self, config: DDPGfDConfig, run, demos: Demos):
+        super().__init__(config, run)
+        self.demo_buffer, self.demo_success_rate = demo_replay(demos, self.loop.task,
+                                                               config.num_demos)
+        data = self.demo_buffer.data
+        self.agent.update_normalizers(data["observation"], data["desired_goal"])
+        self.demo_batch = max(1, int(round(config.batch_size * config.demo_ratio)))
+        if config.bc_weight > 0:
+            self.actor_terms = [*self.actor_terms, self._bc_loss]
+
+    def _bc_loss(self, agent, batch, pi):
+        demo = batch["is_demo"] > 0.5
+        if not demo.any():
+            return torch.zeros((), device=pi.device), {}
+        error = (pi[demo] - batch["action"][demo]).pow(2).sum(-1)
+        keep = torch.ones_like(error)
+        if self.config.q_filter:
+            with torch.no_grad():
+                keep = (agent.critic(batch["x"][demo], batch["action"][demo])
+                        > agent.critic(batch["x"][demo], pi[demo])).float()
+        loss = self.config.bc_weight * (error * keep).mean()
+        return loss, {"loss/bc": loss.item(), "bc/q_filter_pass": keep.mean().item()}
+
+    def sample_batch(self) -> dict[str, np.ndarray]:
+        cfg = self.config
+        gen = self.replay.sample(cfg.batch_size, self.rng, self.future_p, self.compute_reward)
+        demo = self.demo_buffer.sample(self.demo_batch, self.rng, self.future_p,
+                                       self.compute_reward)
+        keys = ("obs", "obs_next", "ag_next", "goal", "action", "reward")
+        batch = {k: np.concatenate([gen[k], demo[k]]) for k in keys}
+        batch["is_demo"] = np.concatenate([np.zeros(len(gen["obs"]), np.float32),
+                                           np.ones(len(demo["obs"]), np.float32)])
+        return batch
+
+    def evaluate(self) -> dict[str, float]:
+        return {**super().evaluate(), "demo/success_rate": self.demo_success_rate}

@@ -1,0 +1,136 @@
+"""The five methods of `dgail train --method M`: tiny real runs, and what makes each one itself."""
+
+import csv
+
+import numpy as np
+import pytest
+
+import dgail.envs as envs
+from dgail.data import read_demos
+from dgail.envs import VecEnv
+from dgail.runs import RunDir
+from dgail.train import METHOD_NAMES, build_config, get_method
+
+TINY = {"cycles": 2, "n_envs": 2, "test_episodes": 2, "buffer_episodes": 20, "workers": 0}
+TINY_FLAGS = ["--cycles", "2", "--n-envs", "2", "--test-episodes", "2", "--workers", "0"]
+OFFPOLICY_FLAGS = ["--updates", "2", "--batch-size", "16", "--buffer-episodes", "20"]
+
+
+def rows(run_dir):
+    with open(run_dir / "metrics.csv") as f:
+        return list(csv.DictReader(f))
+
+
+def flags(method):
+    if method == "sgail":
+        return [*TINY_FLAGS, "--cycles", "1", "--n-steps", "50", "--disc-updates", "2"]
+    return [*TINY_FLAGS, *OFFPOLICY_FLAGS]
+
+
+@pytest.mark.parametrize("method", METHOD_NAMES)
+def test_each_method_runs_two_epochs_through_the_cli_and_evaluates(method, tmp_path, demo_file,
+                                                                   cli):
+    run = tmp_path / method
+    demo_args = ["--demos", demo_file] if get_method(method).needs_demos else ["--env", "push"]
+    result = cli("train", "--method", method, *demo_args, "--epochs", "1", *flags(method),
+                 "--run-dir", run)
+    assert result.exit_code == 0, result.output
+    result = cli("train", "--resume", run, "--epochs", "2")
+    assert result.exit_code == 0, result.output
+    metrics = rows(run)
+    assert [r["epoch"] for r in metrics] == ["0", "1"]
+    for key in ("episodes", "env_steps", "eval/success_rate", "eval/success_ewma",
+                "time/wall_s"):
+        assert key in metrics[0]
+    assert int(metrics[1]["episodes"]) == 2 * int(metrics[0]["episodes"]) > 0
+    assert RunDir.open(run).config()["method"] == method
+    result = cli("eval", run, "--episodes", "2", "--workers", "0")
+    assert result.exit_code == 0 and "success rate" in result.output
+
+
+def test_an_option_of_another_method_is_refused(demo_file, cli):
+    result = cli("train", "--method", "ddpg-her", "--zeta2", "5")
+    assert result.exit_code == 2 and "--zeta2 does not apply to --method ddpg-her" in result.output
+    result = cli("train", "--method", "ddpg-gail", "--demos", demo_file, "--zeta2", "5")
+    assert result.exit_code == 2
+    result = cli("train", "--method", "nope")
+    assert result.exit_code == 2 and "ddpgfd" in result.output
+
+
+def test_ddpg_gail_has_no_im_or_action_loss_and_no_demos_in_the_actor_loss(tmp_path, demo_file,
+                                                                            monkeypatch):
+    from dgail.algos.ddpg_gail import DDPGGAIL
+    from dgail.configs import to_dict
+    from dgail.offpolicy import DDPG
+
+    config = build_config("ddpg-gail", "push", {**TINY, "epochs": 1, "updates": 2,
+                                                "batch_size": 16}, demos="x")
+    assert (config.zeta2, config.zeta3, config.actor_on_demos) == (0.0, 0.0, False)
+    seen = []
+    real = DDPG.update
+
+    def update(self, batch, reward_fn, actor_terms, q_weight, actor_rows):
+        metrics = real(self, batch, reward_fn, actor_terms, q_weight, actor_rows)
+        seen.append((len(batch["x"]), int(actor_rows.sum()), metrics))
+        return metrics
+
+    monkeypatch.setattr(DDPG, "update", update)
+    trainer = DDPGGAIL(config, RunDir.create(tmp_path / "r", to_dict(config)),
+                       read_demos(demo_file))
+    trainer.train()
+    assert seen and all(total == 32 and actor == 16 for total, actor, _ in seen)
+    assert all("loss/im" not in m and "loss/action" not in m for *_, m in seen)
+
+
+def test_ddpgfd_samples_demonstrations_at_the_configured_ratio(tmp_path, demo_file):
+    from dgail.algos.ddpgfd import DDPGfD
+    from dgail.configs import to_dict
+
+    config = build_config("ddpgfd", "push", {**TINY, "batch_size": 200, "demo_ratio": 0.5},
+                          demos="x")
+    demos = read_demos(demo_file)
+    trainer = DDPGfD(config, RunDir.create(tmp_path / "r", to_dict(config)), demos)
+    with VecEnv("push", 2, workers=0) as trainer.venv:
+        trainer.collect(0.2, 0.3)
+    batch = trainer.sample_batch()
+    assert len(batch["obs"]) == 300 and batch["is_demo"].sum() == 100
+    demo_obs = demos.episode_arrays()["observation"][:, :-1].reshape(-1, 25)
+    demo_rows = batch["obs"][batch["is_demo"] > 0.5]
+    # every demo row is a real demonstration state; exploration rows are not
+    assert all((np.abs(demo_obs - row).max(1) < 1e-6).any() for row in demo_rows)
+    assert not any((np.abs(demo_obs - row).max(1) < 1e-6).any()
+                   for row in batch["obs"][batch["is_demo"] < 0.5])
+    # rewards are the env's sparse reward of the (possibly relabelled) goal
+    np.testing.assert_array_equal(batch["reward"],
+                                  trainer.compute_reward(batch["ag_next"], batch["goal"]))
+    assert set(np.unique(batch["reward"])) <= {-1.0, 0.0}
+
+
+def test_sgail_never_reads_the_environment_reward(tmp_path, demo_file, monkeypatch):
+    import gymnasium as gym
+
+    from dgail.algos.sgail import SGAIL
+    from dgail.configs import to_dict
+
+    config = build_config("sgail", "push", {**TINY, "cycles": 1, "epochs": 2, "n_steps": 50,
+                                            "disc_updates": 2}, demos="x")
+    demos = read_demos(demo_file)
+
+    def run(name):
+        trainer = SGAIL(config, RunDir.create(tmp_path / name, to_dict(config)), demos)
+        trainer.train()
+        return [{k: v for k, v in r.items() if k != "time/wall_s"} for r in rows(tmp_path / name)]
+
+    clean = run("clean")
+    real_make_env = envs.make_env
+
+    def poisoned_env(task, **kwargs):
+        return gym.wrappers.TransformReward(real_make_env(task, **kwargs), lambda r: float("nan"))
+
+    def no_reward(*args, **kwargs):
+        raise AssertionError("SGAIL asked for the environment's reward")
+
+    monkeypatch.setattr(envs, "make_env", poisoned_env)
+    monkeypatch.setattr(envs.RewardFn, "__call__", no_reward)
+    assert run("poisoned") == clean
+    assert all(np.isfinite(float(r["train/ppo/value_loss"])) for r in clean)
