@@ -135,7 +135,7 @@ def main() -> None:
     try:
         sb3 = sb3_throughput(args.sb3_steps)
     except ImportError:
-        print("stable-baselines3 not installed: pip install -e '.[bench]'")
+        print("stable-baselines3 not installed: pip install -e .")
         return
     print(f"SB3 DDPG+HER,  1 update/step, b=256:  {sb3:8.1f} env steps/s")
     print(f"ratio dgail / SB3 at equal work:       {ours / sb3:8.2f}x  float32 (target >= 3x)")

@@ -59,7 +59,7 @@ def write_json_out(doc: dict, path: Optional[Path]) -> None:
 
 
 # ------------------------------------------------------------------------------ expert
-from cli import demos_cmds, expert_cmds, report_cmds, train_cmds  # noqa: E402,F401  (register the subcommands)
+from cli import demos_cmds, expert_cmds, report_cmds, sweep_cmds, train_cmds  # noqa: E402,F401  (register the subcommands)
 
 
 def main() -> None:

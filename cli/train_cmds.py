@@ -118,22 +118,59 @@ def evaluate(
         None, metavar="POLICY", help="A run directory, a checkpoint, or builtin:NAME."),
     policy: Optional[str] = typer.Option(None, "--policy", help="Same as POLICY."),
     episodes: int = typer.Option(100),
-    seed: int = typer.Option(0, help="Selects the held-out task seeds."),
+    seed: int = typer.Option(0, help="Selects the held-out task seeds (not with --mse)."),
     env: Optional[str] = typer.Option(None, "--env", help="Checked against the policy's task."),
+    demos: Optional[Path] = typer.Option(
+        None, help="With --mse: compare against these demonstrations, on their recorded tasks."),
+    mse: bool = typer.Option(False, "--mse", help="Trajectory MSE (cm^2) and completion time "
+                                                 "against --demos (paper 4.3.2)."),
     n_envs: int = typer.Option(20, "--n-envs"),
     workers: int = typer.Option(2),
-    json_out: Optional[Path] = typer.Option(None, "--json"),
+    json_out: Optional[Path] = typer.Option(
+        None, "--json", help="Write the result as JSON (with --mse on a run directory, default: "
+                             "RUN/eval/mse-<demos>-n<episodes>.json)."),
 ):
-    """Success rate of a trained policy on held-out tasks."""
+    """Success rate of a trained policy on held-out tasks; with --mse, imitation quality."""
     from cli.expert_cmds import print_eval_table
-    from dgail.evaluation import evaluate_checkpoint
-
     from dgail.errors import DgailError
 
     policy = policy or policy_arg
     if policy is None:
         raise DgailError("which policy? give a run directory, a checkpoint or builtin:NAME "
                          "(e.g. dgail eval --policy builtin:dgail-push)")
-    result = evaluate_checkpoint(policy, episodes, seed, task=env, n_envs=n_envs, workers=workers)
-    print_eval_table(result, f"{result['task']} policy")
+    if not mse:
+        if demos is not None:
+            raise DgailError("--demos is used with --mse (trajectory comparison)")
+        from dgail.evaluation import evaluate_checkpoint
+
+        result = evaluate_checkpoint(policy, episodes, seed, task=env, n_envs=n_envs,
+                                     workers=workers)
+        print_eval_table(result, f"{result['task']} policy")
+        write_json_out(result, json_out)
+        return
+    from dgail.data import load_demos
+    from dgail.evaluation import imitation_metrics
+
+    if demos is None:
+        raise DgailError("--mse compares against demonstrations: give --demos FILE")
+    data = load_demos(demos, task=env)
+    result = imitation_metrics(policy, data, episodes, n_envs=n_envs, workers=workers)
+    print_imitation_table(result)
+    if json_out is None and Path(policy).is_dir():
+        json_out = Path(policy) / "eval" / f"mse-{Path(demos).stem}-n{result['episodes']}.json"
     write_json_out(result, json_out)
+
+
+def print_imitation_table(result: dict) -> None:
+    from rich.table import Table
+
+    table = Table(title=f"{result['task']}: imitation of {Path(result['demos']).name} "
+                        f"({result['episodes']} tasks)")
+    for col in ("", "trajectory MSE (cm²)", "completion time (steps)", "success rate"):
+        table.add_column(col, justify="right")
+    table.add_row("policy", f"{result['mse_cm2']:.3f}", f"{result['completion_time']:.3f}",
+                  f"{100 * result['success_rate']:.1f} %")
+    table.add_row("demonstrations", "0", f"{result['demo_completion_time']:.3f}",
+                  f"{100 * result['demo_success_rate']:.1f} %")
+    console.print(table)
+    console.print(f"policy: {result['policy']}  (a task never completed counts as 50 steps)")

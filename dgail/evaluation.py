@@ -57,3 +57,60 @@ def evaluate_checkpoint(policy: str, episodes: int = 100, seed: int = 0, task: s
         stats = evaluate_policy(venv, loaded, seeds)
     return {"task": loaded.spec.task, "policy": str(loaded.path), "seed": seed,
             "seed_range": [int(seeds.min()), int(seeds.max())], **stats}
+
+
+M_TO_CM = 100.0
+
+
+def trajectory_mse_cm2(policy_eef: np.ndarray, demo_eef: np.ndarray) -> np.ndarray:
+    """Per-episode mean over steps of the squared Euclidean distance (cm^2) between two
+    end-effector paths (N, T+1, 3) in metres. Steps 1..T are compared (step 0 is the reset,
+    identical for the same seed); Fetch episodes never end early, so both paths have T steps."""
+    if policy_eef.shape != demo_eef.shape:
+        raise ValueError(f"trajectory shapes differ: {policy_eef.shape} vs {demo_eef.shape}")
+    diff = (policy_eef[:, 1:] - demo_eef[:, 1:]) * M_TO_CM
+    return (diff ** 2).sum(-1).mean(-1)
+
+
+def imitation_metrics(policy: str, demos, episodes: int = 500, n_envs: int = 20,
+                      workers: int | None = None, keep_trajectories: int = 3) -> dict:
+    """Paper 4.3.2: run `policy` on the recorded tasks of the first `episodes` demonstrations
+    (same reset seeds) and compare: trajectory MSE (cm^2), completion time (steps to first
+    success, never-completed = T), success rate; the same numbers for the demonstrations."""
+    from dgail.checkpoints import PolicyCheckpoint, resolve_policy_path
+    from dgail.envs import VecEnv, rollout
+    from dgail.errors import DgailError
+
+    loaded = PolicyCheckpoint(resolve_policy_path(policy), demos.task)
+    n = min(episodes, demos.n_episodes)
+    if n < 1:
+        raise DgailError(f"{demos.path}: no episodes to compare against")
+    seeds = demos.seeds[:n]
+    parts = []
+    with VecEnv(loaded.spec.task, min(n_envs, n), workers=workers) as venv:
+        for i in range(0, n, venv.n_envs):
+            chunk = seeds[i:i + venv.n_envs]
+            padded = np.concatenate([chunk, np.full(venv.n_envs - len(chunk), chunk[-1])])
+            out = rollout(venv, loaded, padded)
+            parts.append({k: out[k][: len(chunk)] for k in ("observation", "desired_goal",
+                                                            "is_success")})
+    eef = np.concatenate([p["observation"][..., :3] for p in parts])
+    goals = np.concatenate([p["desired_goal"][:, 0] for p in parts])
+    if not np.allclose(goals, demos.desired_goals[:n, 0], atol=1e-6):
+        raise DgailError(f"{demos.path}: replaying the recorded seeds gives other goals; the "
+                         f"dataset's seeds do not reproduce its tasks")
+    mse = trajectory_mse_cm2(eef, demos.eef_pos[:n])
+    policy_stats = success_stats(np.concatenate([p["is_success"] for p in parts]))
+    demo_stats = success_stats(demos.is_success[:n])
+    trajectories = [{"seed": int(seeds[i]), "goal": goals[i].tolist(),
+                     "demo_eef": demos.eef_pos[i].tolist(), "policy_eef": eef[i].tolist()}
+                    for i in range(min(keep_trajectories, n))]
+    return {
+        "task": loaded.spec.task, "policy": str(loaded.path), "demos": str(demos.path),
+        "episodes": int(n), "mse_cm2": float(mse.mean()), "mse_cm2_std": float(mse.std()),
+        "completion_time": policy_stats["completion_time"],
+        "success_rate": policy_stats["success_rate"],
+        "demo_completion_time": demo_stats["completion_time"],
+        "demo_success_rate": demo_stats["success_rate"],
+        "trajectories": trajectories,
+    }

@@ -106,3 +106,196 @@ def write_csv(curves: list[Curve], out: str | Path) -> None:
         for c in curves:
             for row in zip(c.epochs, c.episodes, c.wall_s, c.success, c.ewma()):
                 writer.writerow([c.label, *row])
+
+
+# ------------------------------------------------------------------ many runs (sweeps)
+@dataclass
+class RunInfo:
+    path: Path
+    method: str
+    task: str
+    seed: int
+    zeta2: float | None
+    zeta3: float | None
+
+    @property
+    def setting(self) -> str:
+        if self.zeta2 is None:
+            return self.method
+        return f"{self.method} z2={self.zeta2:g} z3={self.zeta3:g}"
+
+
+def find_runs(paths: list[str | Path]) -> list[RunInfo]:
+    """Run directories given directly or found (by their metrics.csv) under the given roots."""
+    found: list[Path] = []
+    for p in map(Path, paths):
+        if (p / "config.json").is_file():
+            found.append(p)
+        elif p.is_dir():
+            found += sorted(m.parent for m in p.rglob("metrics.csv")
+                            if (m.parent / "config.json").is_file())
+        else:
+            raise DgailError(f"{p}: neither a run directory nor a directory of runs")
+    if not found:
+        raise DgailError(f"no run directories (with config.json and metrics.csv) in "
+                         f"{', '.join(map(str, paths))}")
+    infos = []
+    for path in dict.fromkeys(found):
+        cfg = RunDir.open(path).config()
+        method = cfg.get("method") or path.parent.parent.name  # runs/<method>/<task>/<run>
+        infos.append(RunInfo(path, method, cfg["loop"]["task"], int(cfg["loop"]["seed"]),
+                             cfg.get("zeta2"), cfg.get("zeta3")))
+    return infos
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_methods(groups: dict[str, list[Curve]], out: Path, title: str, beta: float = 0.9):
+    """Fig. 4: per method (or setting) the EWMA success averaged over its seeds, the seeds' range
+    shaded; the demonstrations' success rate dashed."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.2), dpi=120)
+    demo = None
+    for i, (label, curves) in enumerate(sorted(groups.items())):
+        n = min(len(c.epochs) for c in curves)
+        ew = np.stack([c.ewma(beta)[:n] for c in curves])
+        xs = np.arange(1, n + 1)
+        ax.plot(xs, ew.mean(0), color=f"C{i % 10}", linewidth=2,
+                label=f"{label} ({len(curves)} seed{'s' * (len(curves) > 1)})")
+        if len(curves) > 1:
+            ax.fill_between(xs, ew.min(0), ew.max(0), color=f"C{i % 10}", alpha=0.15)
+        demo = demo or next((c.demo_success for c in curves if c.demo_success is not None), None)
+    if demo is not None:
+        ax.axhline(demo, color="green", linestyle="--", linewidth=1,
+                   label=f"demonstrations ({100 * demo:.1f} %)")
+    _finish(ax, fig, out, title, f"EWMA (beta = {beta}) success; band: min-max over seeds")
+    return out
+
+
+def _finish(ax, fig, out: Path, title: str, note: str):
+    plt = _pyplot()
+    ax.axhline(0.95, color="grey", linestyle=":", linewidth=1)
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("success rate")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    ax.text(0.01, 0.02, note, transform=ax.transAxes, fontsize=7, va="bottom", color="dimgrey")
+    ax.set_title(title)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    plt.close(fig)
+
+
+def plot_seeds(curves: list[Curve], out: Path, title: str, beta: float = 0.9):
+    """Figs. 6-7: one EWMA line per seed."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.2), dpi=120)
+    for i, c in enumerate(curves):
+        ax.plot(c.epochs + 1, c.ewma(beta), color=f"C{i % 10}", linewidth=1.5, label=c.label)
+    _finish(ax, fig, out, title, f"EWMA (beta = {beta}) success, one line per seed")
+    return out
+
+
+def plot_trajectories(evals: list[dict], out: Path, title: str, n: int = 3):
+    """Fig. 5: 3-D end-effector paths of the demonstration and the policy on the same tasks."""
+    plt = _pyplot()
+    fig = plt.figure(figsize=(6, 5), dpi=120)
+    ax = fig.add_subplot(projection="3d")
+    trajs = [t for e in evals for t in e.get("trajectories", [])][:n]
+    for i, t in enumerate(trajs):
+        demo, pol = np.array(t["demo_eef"]), np.array(t["policy_eef"])
+        color = f"C{i % 10}"
+        ax.plot(*demo.T, color=color, linestyle="--", linewidth=1.5,
+                label="expert" if i == 0 else None)
+        ax.plot(*pol.T, color=color, linewidth=1.5, label="policy" if i == 0 else None)
+        ax.scatter(*np.array(t["goal"]), color=color, marker="*", s=80,
+                   label="goal" if i == 0 else None)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.legend(fontsize=8)
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    plt.close(fig)
+    return out
+
+
+def read_imitation_evals(run: Path) -> list[dict]:
+    import json
+
+    return [json.loads(p.read_text()) for p in sorted((run / "eval").glob("mse-*.json"))]
+
+
+def imitation_table(rows: list[tuple[RunInfo, dict]]) -> tuple[str, list[list]]:
+    """Tables 1-2: per task and setting, MSE (cm^2), completion time and success, mean over
+    the runs (seeds) evaluated."""
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for info, ev in rows:
+        groups.setdefault((info.task, info.setting), []).append(ev)
+    lines = ["| task | setting | runs | trajectory MSE (cm²) | completion time (steps) | "
+             "success |", "|---|---|---|---|---|---|"]
+    table = [["task", "setting", "runs", "mse_cm2", "completion_time", "success_rate"]]
+    for (task, setting), evs in sorted(groups.items()):
+        mse = float(np.mean([e["mse_cm2"] for e in evs]))
+        ct = float(np.mean([e["completion_time"] for e in evs]))
+        sr = float(np.mean([e["success_rate"] for e in evs]))
+        lines.append(f"| {task} | {setting} | {len(evs)} | {mse:.3f} | {ct:.2f} | "
+                     f"{100 * sr:.1f} % |")
+        table.append([task, setting, len(evs), mse, ct, sr])
+    return "\n".join(lines) + "\n", table
+
+
+def build_report(paths: list[str | Path], out: str | Path, beta: float = 0.9) -> list[Path]:
+    """Every figure and table from the runs found in `paths`; returns the files written."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    infos = find_runs(paths)
+    written: list[Path] = []
+    curves = {}
+    for info in infos:
+        try:
+            curves[info.path] = load_curve(info.path, f"{info.setting} s{info.seed}")
+        except DgailError:
+            continue  # a run with no completed epoch yet
+    for task in sorted({i.task for i in infos}):
+        runs = [i for i in infos if i.task == task and i.path in curves]
+        by_setting: dict[str, list[Curve]] = {}
+        for i in runs:
+            by_setting.setdefault(i.setting, []).append(curves[i.path])
+        if by_setting:
+            written.append(plot_methods(by_setting, out / f"fig4_success_{task}.png",
+                                        f"{task}: success per epoch"))
+        for setting, cs in sorted(by_setting.items()):
+            if len(cs) > 1:
+                name = setting.replace(" ", "_").replace("=", "-")
+                written.append(plot_seeds(cs, out / f"fig67_seeds_{task}_{name}.png",
+                                          f"{task}, {setting}: seeds"))
+        evals = [(i, e) for i in runs for e in read_imitation_evals(i.path)]
+        if evals:
+            best = [e for i, e in evals if i.method == "dgail"] or [e for _, e in evals]
+            written.append(plot_trajectories(best, out / f"fig5_trajectories_{task}.png",
+                                             f"{task}: end-effector paths, expert (dashed) vs "
+                                             f"policy (solid), goal *"))
+    all_curves = [curves[i.path] for i in infos if i.path in curves]
+    (out / "milestones.md").write_text(milestone_table(all_curves))
+    write_csv(all_curves, out / "curves.csv")
+    written += [out / "milestones.md", out / "curves.csv"]
+    evals = [(i, e) for i in infos for e in read_imitation_evals(i.path)]
+    if evals:
+        md, table = imitation_table(evals)
+        (out / "imitation.md").write_text(md)
+        with open(out / "imitation.csv", "w", newline="") as f:
+            csv.writer(f).writerows(table)
+        written += [out / "imitation.md", out / "imitation.csv"]
+    return written

@@ -87,12 +87,12 @@ def test_report_writes_figure_table_and_csv(tmp_path, cli):
     run = tmp_path / "run"
     assert cli("expert", "train", "--epochs", "2", *TINY, "--run-dir", run).exit_code == 0
     out = tmp_path / "report"
-    result = cli("report", run, "--out", out, "--labels", "tiny")
+    result = cli("report", run, "--out", out)
     assert result.exit_code == 0, result.output
-    png = (out / "success.png").read_bytes()
+    png = (out / "fig4_success_push.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
     table = (out / "milestones.md").read_text()
-    assert "| tiny | 2 | not reached |" in table
+    assert "| expert s0 | 2 | not reached |" in table
     assert len((out / "curves.csv").read_text().splitlines()) == 3
     result = cli("report", tmp_path / "nowhere", "--out", out)
     assert result.exit_code == 2 and "not a run directory" in result.output

@@ -1,0 +1,187 @@
+"""Grids of training runs: methods x tasks x seeds x zeta values, run locally or on Ray.
+
+Each job is one `dgail train` run in a fixed directory `<root>/<method>/<task>/<tag>-s<seed>`
+(tag: the zeta values, or 'default'), so a second call finds what is done (metrics.csv holds all
+epochs: skipped), what was interrupted (resumed with --resume) and what is new. Jobs run as
+`python -m dgail train ...` subprocesses: locally, up to `parallel` at once (one torch/OpenMP
+thread each when more than one runs), or as one Ray task per run (`ray_address`: an existing
+cluster; None starts a local Ray instance). On a cluster every node needs dgail installed and
+the output root on a shared filesystem.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+from dgail.errors import DgailError
+
+ZETA_KEYS = ("zeta2", "zeta3")
+
+
+@dataclass(frozen=True)
+class Job:
+    method: str
+    task: str
+    seed: int
+    zetas: tuple[tuple[str, float], ...] = ()
+
+    @property
+    def tag(self) -> str:
+        return "-".join(f"{k}={v:g}" for k, v in self.zetas) or "default"
+
+    @property
+    def name(self) -> str:
+        return f"{self.method}/{self.task}/{self.tag}-s{self.seed}"
+
+    def run_dir(self, root: Path) -> Path:
+        return Path(root) / self.method / self.task / f"{self.tag}-s{self.seed}"
+
+
+def ablation_grid(zeta2s=(50, 20, 10, 5, 1, 0.5, 0), zeta3s=(10, 5, 1, 0.5, 0)):
+    """The paper's Tables 1-2: zeta2 varied at zeta3 = 1, zeta3 varied at zeta2 = 20."""
+    pairs = [(float(z2), 1.0) for z2 in zeta2s] + [(20.0, float(z3)) for z3 in zeta3s]
+    return list(dict.fromkeys(pairs))
+
+
+PRESETS = {
+    "ablation": {"methods": ["dgail"], "zetas": ablation_grid()},
+    "seeds": {"methods": ["dgail", "ddpg-gail", "ddpg-her"], "seeds": [0, 1, 2, 3]},
+    "methods": {"methods": ["dgail", "ddpg-her", "ddpgfd", "ddpg-gail", "sgail"]},
+}
+
+
+def make_grid(methods: Sequence[str], tasks: Sequence[str], seeds: Sequence[int],
+              zetas: Sequence[tuple[float, float]] | None = None) -> list[Job]:
+    """Every combination; zeta settings apply to methods that have them (dgail)."""
+    from dgail.train import get_method
+
+    jobs = []
+    for method in methods:
+        has_zeta = all(k in get_method(method).options for k in ZETA_KEYS)
+        settings = [tuple(zip(ZETA_KEYS, z)) for z in zetas] if (zetas and has_zeta) else [()]
+        for task in tasks:
+            for seed in seeds:
+                for z in settings:
+                    jobs.append(Job(method, task, int(seed), z))
+    return list(dict.fromkeys(jobs))
+
+
+def epochs_done(run_dir: Path) -> int:
+    path = Path(run_dir) / "metrics.csv"
+    if not path.is_file():
+        return 0
+    with open(path) as f:
+        return sum(1 for _ in csv.DictReader(f))
+
+
+def job_state(job: Job, root: Path, epochs: int) -> str:
+    """'done' (all epochs), 'partial' (a run exists: resume it) or 'new'."""
+    run = job.run_dir(root)
+    if epochs_done(run) >= epochs:
+        return "done"
+    return "partial" if (run / "config.json").is_file() else "new"
+
+
+def job_argv(job: Job, root: Path, epochs: int, demos: dict[str, str],
+             extra: Sequence[str] = ()) -> list[str]:
+    """The `dgail train` arguments of a job (a resume if its run directory exists)."""
+    from dgail.train import get_method
+
+    run = job.run_dir(root)
+    if job_state(job, root, epochs) == "partial":
+        return ["train", "--resume", str(run), "--epochs", str(epochs)]
+    argv = ["train", "--method", job.method, "--env", job.task, "--seed", str(job.seed),
+            "--epochs", str(epochs), "--run-dir", str(run), *extra]
+    for key, value in job.zetas:
+        argv += [f"--{key}", f"{value:g}"]
+    if get_method(job.method).needs_demos:
+        argv += ["--demos", demos[job.task]]
+    return argv
+
+
+def _log_path(job: Job, root: Path) -> Path:
+    path = Path(root) / "logs" / (job.name.replace("/", "_") + ".log")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def run_job(argv: list[str], log: str, threads: int | None) -> int:
+    """Run one `dgail train` in a subprocess, output appended to `log`; its exit code."""
+    env = dict(os.environ)
+    if threads:
+        env.update(OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads))
+    with open(log, "a") as out:
+        out.write(f"\n$ dgail {' '.join(argv)}\n")
+        out.flush()
+        return subprocess.run([sys.executable, "-m", "dgail", *argv], stdout=out,
+                              stderr=subprocess.STDOUT, env=env).returncode
+
+
+@dataclass
+class Outcome:
+    job: Job
+    state: str
+    """'skipped' (already done), 'done', or 'failed'."""
+    returncode: int = 0
+    log: str = ""
+
+
+def run_sweep(jobs: Sequence[Job], root: str | Path, epochs: int, demos: dict[str, str],
+              extra: Sequence[str] = (), parallel: int = 1, ray: bool = False,
+              ray_address: str | None = None,
+              on_event: Callable[[Outcome], None] = lambda o: None) -> list[Outcome]:
+    root = Path(root)
+    outcomes, todo = [], []
+    for job in jobs:
+        if job_state(job, root, epochs) == "done":
+            outcomes.append(Outcome(job, "skipped"))
+            on_event(outcomes[-1])
+        else:
+            todo.append((job, job_argv(job, root, epochs, demos, extra), str(_log_path(job, root))))
+    if not todo:
+        return outcomes
+    runner = _run_ray if ray else _run_local
+    for job, code, log in runner(todo, parallel, ray_address):
+        state = "done" if code == 0 and epochs_done(job.run_dir(root)) >= epochs else "failed"
+        outcomes.append(Outcome(job, state, code, log))
+        on_event(outcomes[-1])
+    return outcomes
+
+
+def _run_local(todo, parallel: int, _address):
+    from concurrent.futures import ThreadPoolExecutor, as_completed
+
+    parallel = max(1, parallel)
+    threads = 1 if parallel > 1 else None
+    with ThreadPoolExecutor(parallel) as pool:
+        futures = {pool.submit(run_job, argv, log, threads): (job, log) for job, argv, log in todo}
+        for future in as_completed(futures):
+            job, log = futures[future]
+            yield job, future.result(), log
+
+
+def _run_ray(todo, parallel: int, address: str | None):
+    try:
+        import ray
+    except ImportError:
+        raise DgailError("--ray needs Ray: pip install 'dgail[sweep]'") from None
+    started = not ray.is_initialized()
+    if started:
+        kwargs = {"address": address} if address else {"num_cpus": max(1, parallel)}
+        ray.init(include_dashboard=False, log_to_driver=False, **kwargs)
+    try:
+        remote = ray.remote(num_cpus=1)(run_job)
+        refs = {remote.remote(argv, log, 1): (job, log) for job, argv, log in todo}
+        while refs:
+            ready, _ = ray.wait(list(refs), num_returns=1)
+            job, log = refs.pop(ready[0])
+            yield job, int(ray.get(ready[0])), log
+    finally:
+        if started:
+            ray.shutdown()

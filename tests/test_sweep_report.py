@@ -1,0 +1,93 @@
+"""`dgail sweep` (local and through a local Ray instance), `dgail eval --mse` and `dgail report`."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from dgail.evaluation import success_stats, trajectory_mse_cm2
+from dgail.sweep import ablation_grid, make_grid
+
+TINY_TRAIN = ["--", "--cycles", "1", "--n-envs", "2", "--updates", "2", "--batch-size", "16",
+              "--test-episodes", "2", "--workers", "0", "--buffer-episodes", "20"]
+
+
+def epochs(run):
+    with open(run / "metrics.csv") as f:
+        return len(list(csv.DictReader(f)))
+
+
+def test_completion_time_counts_a_hand_made_trajectory():
+    is_success = np.zeros((3, 50))
+    is_success[0, 9:] = 1      # first success at step 10, kept
+    is_success[1, 29:31] = 1   # first success at step 30, lost again
+    stats = success_stats(is_success)  # episode 2 never succeeds: counts as 50
+    assert stats["completion_time"] == pytest.approx((10 + 30 + 50) / 3)
+    assert stats["success_rate"] == pytest.approx(1 / 3)
+    assert stats["mean_steps_to_success"] == pytest.approx(20)
+
+
+def test_trajectory_mse_is_squared_distance_in_cm2_averaged_over_steps():
+    demo = np.zeros((1, 51, 3))
+    policy = demo.copy()
+    policy[0, 1:, 0] = 0.01  # 1 cm off in x at every step after the reset
+    policy[0, 1:26, 1] = 0.02  # and 2 cm off in y for the first 25 steps
+    assert trajectory_mse_cm2(policy, demo)[0] == pytest.approx(1 + 4 * 25 / 50)
+
+
+def test_ablation_grid_is_the_papers():
+    grid = ablation_grid()
+    assert (20.0, 1.0) in grid and len(grid) == 7 + 5 - 1
+    jobs = make_grid(["dgail", "ddpg-her"], ["push"], [0, 1], grid)
+    assert len(jobs) == 11 * 2 + 2  # zetas only apply to dgail
+
+
+def test_mse_is_zero_for_a_policy_against_its_own_demos(tmp_path, cli):
+    demos = tmp_path / "expert.h5"
+    assert cli("demos", "record", "--env", "push", "--n", "4", "--out", demos,
+               "--workers", "0").exit_code == 0
+    out = tmp_path / "mse.json"
+    result = cli("eval", "builtin:expert-push", "--demos", demos, "--mse", "--episodes", "4",
+                 "--workers", "0", "--json", out)
+    assert result.exit_code == 0, result.output
+    doc = json.loads(out.read_text())
+    assert doc["mse_cm2"] < 1e-6 and doc["episodes"] == 4  # float32 rounding of batched matmuls
+    assert doc["completion_time"] == doc["demo_completion_time"]
+    result = cli("eval", "builtin:expert-push", "--mse", "--episodes", "4")
+    assert result.exit_code == 2 and "--demos" in result.output
+
+
+@pytest.mark.slow
+def test_sweep_runs_locally_and_on_ray_skips_done_jobs_and_report_writes_everything(
+        tmp_path, demo_file, cli):
+    root = tmp_path / "sweep"
+    args = ["sweep", "--methods", "dgail", "--seeds", "0,1", "--epochs", "1", "--demos",
+            demo_file, "--out", root]
+    result = cli(*args, "--parallel", "2", *TINY_TRAIN)
+    assert result.exit_code == 0, result.output
+    runs = [root / "dgail" / "push" / f"default-s{s}" for s in (0, 1)]
+    assert [epochs(r) for r in runs] == [1, 1]
+    # a second call finds them complete; a larger --epochs resumes them, through Ray
+    result = cli(*args, *TINY_TRAIN)
+    assert result.exit_code == 0 and result.output.count("skipped") == 2
+    ray_args = [a if a != "1" or i != args.index("--epochs") + 1 else "2"
+                for i, a in enumerate(args)]
+    result = cli(*ray_args, "--ray", "--parallel", "2")
+    assert result.exit_code == 0, result.output
+    assert [epochs(r) for r in runs] == [2, 2]
+    assert "--resume" in (root / "logs" / "dgail_push_default-s0.log").read_text()
+
+    for run in runs:
+        assert cli("eval", run, "--demos", demo_file, "--mse", "--episodes", "3",
+                   "--workers", "0").exit_code == 0
+        assert list((run / "eval").glob("mse-*.json"))
+    out = tmp_path / "report"
+    result = cli("report", root, "--out", out)
+    assert result.exit_code == 0, result.output
+    for name in ("fig4_success_push.png", "fig67_seeds_push_dgail_z2-20_z3-1.png",
+                 "fig5_trajectories_push.png"):
+        assert (out / name).read_bytes()[:4] == b"\x89PNG", name
+    table = (out / "imitation.md").read_text()
+    assert "| push | dgail z2=20 z3=1 | 2 |" in table
+    assert len((out / "curves.csv").read_text().splitlines()) == 1 + 2 * 2
