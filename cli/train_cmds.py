@@ -47,8 +47,10 @@ def train(
                                          "--grad-penalty"),
     num_demos: Optional[int] = _opt("Use the first N demonstration episodes.", "--num-demos"),
     demo_ratio: Optional[float] = _opt("Demo samples per exploration sample (1).", "--demo-ratio"),
-    bc_weight: Optional[float] = _opt("ddpgfd: BC loss with Q-filter weight (0: off).",
+    bc_weight: Optional[float] = _opt("Weight of a BC loss on demo rows (ddpgfd, dgail; 0: off).",
                                       "--bc-weight"),
+    q_filter: Optional[bool] = typer.Option(None, "--q-filter/--no-q-filter",
+                                            help="BC only where Q prefers the demo action."),
     her_k: Optional[int] = _opt("HER relabelled goals per real goal (4).", "--her-k"),
     n_steps: Optional[int] = _opt("sgail: PPO rollout steps per env (500).", "--n-steps"),
     actor_on_demos: Optional[bool] = typer.Option(

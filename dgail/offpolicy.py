@@ -86,6 +86,26 @@ def action_l2_term(weight: float) -> ActorTerm:
     return term
 
 
+def bc_term(weight: float, q_filter: bool = True) -> ActorTerm:
+    """Behaviour cloning on the batch's demonstration rows (`is_demo`), optionally with the
+    Q-filter of Nair et al. (2018): weight * mean_demo ||mu(s) - a||^2 * [Q(s, a) > Q(s, mu(s))]."""
+
+    def term(agent: "DDPG", batch: Batch, pi: torch.Tensor):
+        demo = batch["is_demo"] > 0.5
+        if not demo.any():
+            return torch.zeros((), device=pi.device), {}
+        error = (pi[demo] - batch["action"][demo]).pow(2).sum(-1)
+        keep = torch.ones_like(error)
+        if q_filter:
+            with torch.no_grad():
+                x, a = batch["x"][demo], batch["action"][demo]
+                keep = (agent.critic(x, a) > agent.critic(x, pi[demo])).float()
+        loss = weight * (error * keep).mean()
+        return loss, {"loss/bc": loss.item(), "bc/q_filter_pass": keep.mean().item()}
+
+    return term
+
+
 class DDPG:
     """Actor, critic, their targets, optimisers and input normalisers for one task."""
 

@@ -48,15 +48,17 @@ DGAIL_OPTIONS = {
     "batch_size": "batch_size", "noise": "noise_eps", "random_eps": "random_eps",
     "reward_action": "reward_action", "actor_on_demos": "actor_on_demos",
     "action_loss_mean": "action_loss_mean", "demo_ratio": "demo_ratio",
+    "bc_weight": "bc_weight", "q_filter": "bc_q_filter",
 }
 DDPG_GAIL_OPTIONS = {k: v for k, v in DGAIL_OPTIONS.items()
-                     if k not in ("zeta2", "zeta3", "actor_on_demos", "action_loss_mean")}
+                     if k not in ("zeta2", "zeta3", "actor_on_demos", "action_loss_mean",
+                                  "bc_weight", "q_filter")}
 HER_OPTIONS = {
     **LOOP_OPTIONS, **DDPG_OPTIONS, "updates": "updates_per_cycle", "batch_size": "batch_size",
     "noise": "noise_eps", "random_eps": "random_eps", "her_k": "her_k",
 }
 DDPGFD_OPTIONS = {**HER_OPTIONS, "demo_ratio": "demo_ratio", "bc_weight": "bc_weight",
-                  "num_demos": "num_demos"}
+                  "q_filter": "q_filter", "num_demos": "num_demos"}
 SGAIL_OPTIONS = {**LOOP_OPTIONS, **DISC_OPTIONS, "n_steps": "n_steps"}
 
 # The loop every off-policy method in `dgail train` shares: an epoch is 10 cycles of 10 parallel

@@ -13,11 +13,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 
 from dgail.algos.ddpg_her import DDPGHER, HERConfig
 from dgail.data import Demos
 from dgail.errors import DgailError
+from dgail.offpolicy import bc_term
 from dgail.replay import EpisodeReplay
 
 
@@ -68,20 +68,7 @@ class DDPGfD(DDPGHER):
         self.agent.update_normalizers(data["observation"], data["desired_goal"])
         self.demo_batch = max(1, int(round(config.batch_size * config.demo_ratio)))
         if config.bc_weight > 0:
-            self.actor_terms = [*self.actor_terms, self._bc_loss]
-
-    def _bc_loss(self, agent, batch, pi):
-        demo = batch["is_demo"] > 0.5
-        if not demo.any():
-            return torch.zeros((), device=pi.device), {}
-        error = (pi[demo] - batch["action"][demo]).pow(2).sum(-1)
-        keep = torch.ones_like(error)
-        if self.config.q_filter:
-            with torch.no_grad():
-                keep = (agent.critic(batch["x"][demo], batch["action"][demo])
-                        > agent.critic(batch["x"][demo], pi[demo])).float()
-        loss = self.config.bc_weight * (error * keep).mean()
-        return loss, {"loss/bc": loss.item(), "bc/q_filter_pass": keep.mean().item()}
+            self.actor_terms = [*self.actor_terms, bc_term(config.bc_weight, config.q_filter)]
 
     def sample_batch(self) -> dict[str, np.ndarray]:
         cfg = self.config

@@ -24,6 +24,7 @@ from dgail.algos.ddpgfd import demo_replay
 from dgail.data import Demos
 from dgail.discriminator import Discriminator, DiscriminatorConfig
 from dgail.errors import DgailError
+from dgail.offpolicy import bc_term
 from dgail.training import LoopConfig, Trainer
 
 REWARD_ACTIONS = ("policy", "stored")
@@ -61,6 +62,11 @@ class DGAILConfig:
     """Apply the actor loss to the demonstration half too. Eq. (16) uses exploration pairs only
     (False); on demo states D can only tell the policy's action from the expert's, so the IM loss
     there is a direct imitation signal, and it learnt push faster (docs/RESULTS.md)."""
+    bc_weight: float = 0.0
+    """Beyond the paper: weight of a behaviour-cloning loss ||mu(s) - a||^2 on the demonstration
+    rows of the actor batch (needs actor_on_demos); 0 = off (the paper's eq. 16)."""
+    bc_q_filter: bool = False
+    """Apply the BC loss only where Q(s, a_demo) > Q(s, mu(s)) (Nair et al.)."""
     num_demos: int | None = None
     """Use only the first N demonstration episodes (None: all)."""
     demos: str | None = None
@@ -71,7 +77,8 @@ class DGAILConfig:
             raise DgailError(f"reward_action must be one of {REWARD_ACTIONS}")
         if self.action_loss_mean not in ACTION_MEANS:
             raise DgailError(f"action_loss_mean must be one of {ACTION_MEANS}")
-        for name in ("zeta1", "zeta2", "zeta3", "demo_ratio", "noise_eps", "random_eps"):
+        for name in ("zeta1", "zeta2", "zeta3", "demo_ratio", "noise_eps", "random_eps",
+                     "bc_weight"):
             if getattr(self, name) < 0:
                 raise DgailError(f"{name} must be >= 0, not {getattr(self, name)}")
         if self.updates_per_cycle < 1 or self.disc_updates < 0 or self.batch_size < 1:
@@ -98,6 +105,11 @@ class DGAIL(Trainer):
                                   device=self.agent.device)
         self.demo_batch = max(1, int(round(config.batch_size * config.demo_ratio)))
         self.actor_terms = [self._im_loss, self._action_loss]
+        if config.bc_weight > 0:
+            if not config.actor_on_demos:
+                raise DgailError("bc_weight needs the actor loss on demonstration rows "
+                                 "(actor_on_demos)")
+            self.actor_terms.append(bc_term(config.bc_weight, config.bc_q_filter))
 
     # ------------------------------------------------------------------ pieces plugged into DDPG
     def _reward(self, agent, batch):
@@ -134,6 +146,7 @@ class DGAIL(Trainer):
                 row = self.disc.update(demo["x"], demo["action"], gen["x"], gen["action"],
                                        self.agent.autocast())
             batch = {k: torch.cat([gen[k], demo[k]]) for k in ("x", "x_next", "action")}
+            batch["is_demo"] = torch.cat([torch.zeros(len(gen["x"])), torch.ones(len(demo["x"]))])
             rows = None
             if not cfg.actor_on_demos:
                 rows = torch.zeros(len(batch["x"]), dtype=torch.bool)
