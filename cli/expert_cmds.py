@@ -98,9 +98,15 @@ def expert_export(
     force: bool = typer.Option(False, help="Overwrite an existing file."),
 ):
     """Write a run's policy as a standalone expert, with its held-out success measured."""
+    export_policy(run_dir, out, episodes, checkpoint, force)
+
+
+def export_policy(run_dir: Path, out: Path, episodes: int, checkpoint: str, force: bool) -> None:
+    """A run's best/last actor as a standalone policy file, with its held-out success measured
+    and recorded in the metadata (used for the shipped builtin policies)."""
     from dgail.checkpoints import PolicyCheckpoint, save_checkpoint
     from dgail.errors import DgailError
-    from dgail.expert import evaluate_expert
+    from dgail.evaluation import evaluate_checkpoint
     from dgail.runs import RunDir
 
     run = RunDir.open(run_dir)
@@ -110,12 +116,13 @@ def expert_export(
         raise DgailError(f"--checkpoint must be best or last, not {checkpoint!r}")
     path = run.best_ckpt if checkpoint == "best" else run.last_ckpt
     policy = PolicyCheckpoint(path)
-    result = evaluate_expert(policy.spec.task, str(path), episodes)
-    print_eval_table(result, f"expert {policy.spec.task}")
+    result = evaluate_checkpoint(str(path), episodes, task=policy.spec.task)
+    print_eval_table(result, f"{policy.meta.get('method', 'policy')} {policy.spec.task}")
     drop = ("optimizers", "format_version", "rng", "extra", "replay_total")
     meta = {k: v for k, v in policy.meta.items() if k not in drop}
     meta["kind"] = "policy"
     meta["measured"] = {**meta.get("measured", {}), "heldout": result}
     meta["source_run"] = str(run.path)
+    out.parent.mkdir(parents=True, exist_ok=True)
     save_checkpoint(out, meta, {"actor": policy.actor})
     console.print(f"wrote {out}")

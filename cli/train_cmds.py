@@ -56,6 +56,8 @@ def train(
     actor_on_demos: Optional[bool] = typer.Option(
         None, "--actor-on-demos/--actor-on-exploration",
         help="dgail: actor loss on both halves (default) or exploration only (eq. 16)."),
+    im_rows: Optional[str] = _opt("dgail: IM loss over 'all' actor rows, 'demos' or "
+                                  "'exploration'.", "--im-rows"),
     action_loss_mean: Optional[str] = _opt("'policy' (batch mean of mu) or 'stored'.",
                                            "--action-loss-mean"),
     n_envs: Optional[int] = _opt("Parallel envs = episodes per cycle (10).", "--n-envs"),
@@ -176,3 +178,19 @@ def print_imitation_table(result: dict) -> None:
                   f"{100 * result['demo_success_rate']:.1f} %")
     console.print(table)
     console.print(f"policy: {result['policy']}  (a task never completed counts as 50 steps)")
+
+
+@app.command("export")
+@user_errors
+def export(
+    run_dir: Path = typer.Argument(..., help="A run directory (any method)."),
+    out: Path = typer.Argument(..., help="Policy file to write (.safetensors)."),
+    episodes: int = typer.Option(1000, help="Held-out episodes to measure and record."),
+    checkpoint: str = typer.Option("best", help="best (by monitor success) or last."),
+    force: bool = typer.Option(False, help="Overwrite an existing file."),
+):
+    """Write a run's policy as a standalone file (loadable by `dgail eval`), its held-out
+    success measured and recorded in it."""
+    from cli.expert_cmds import export_policy
+
+    export_policy(run_dir, out, episodes, checkpoint, force)

@@ -181,6 +181,11 @@ class PolicyCheckpoint:
 
     __call__ = act
 
+    def numpy_policy(self):
+        from dgail.numpy_policy import NumpyActor
+
+        return NumpyActor(self.actor, self.obs_norm, self.goal_norm, self.clip_obs)
+
 
 def policy_meta(agent, extra: dict[str, Any] | None = None) -> dict[str, Any]:
     """The JSON part every checkpoint with an actor carries, so eval can rebuild the policy."""

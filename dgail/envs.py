@@ -165,6 +165,9 @@ def _worker(conn, task: str, n: int, env_kwargs: dict, parent_pid: int):
                 conn.send(_reset_all(envs, data))
             elif cmd == "step":
                 conn.send(_step_all(envs, data))
+            elif cmd == "episodes":  # a whole rollout here, with a picklable numpy policy
+                policy, seeds, steps = data
+                conn.send(_rollout(_EnvList(envs), policy, seeds, steps))
             elif cmd == "close":
                 break
     except (EOFError, KeyboardInterrupt):
@@ -173,6 +176,19 @@ def _worker(conn, task: str, n: int, env_kwargs: dict, parent_pid: int):
         for env in envs:
             env.close()
         conn.close()
+
+
+class _EnvList:
+    """A worker's envs behind the reset/step interface `_rollout` uses."""
+
+    def __init__(self, envs):
+        self.envs, self.n_envs = envs, len(envs)
+
+    def reset(self, seeds):
+        return _reset_all(self.envs, seeds)
+
+    def step(self, actions):
+        return _step_all(self.envs, actions)
 
 
 def default_workers() -> int:
@@ -231,6 +247,14 @@ class VecEnv:
         obs = {k: np.concatenate([p[0][k] for p in parts]) for k in parts[0][0]}
         return obs, np.concatenate([p[1] for p in parts]), np.concatenate([p[2] for p in parts])
 
+    def run_episodes(self, policy, seeds: np.ndarray, steps: int) -> dict[str, np.ndarray]:
+        """One episode per env, each worker running its share with `policy` (picklable)."""
+        seeds = np.asarray(seeds)
+        for conn, a, b in zip(self._conns, self._bounds[:-1], self._bounds[1:]):
+            conn.send(("episodes", (policy, seeds[a:b], steps)))
+        parts = [conn.recv() for conn in self._conns]
+        return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
     def close(self):
         for conn in self._conns:
             try:
@@ -262,7 +286,17 @@ def rollout(vec_env: VecEnv, policy: Policy, seeds: np.ndarray, steps: int = EPI
     Returns episode-major arrays: observation/achieved_goal/desired_goal (N, T+1, dim),
     action (N, T, act), env_reward (N, T), is_success (N, T) (after each step), seed (N,).
     The env reward is returned for reporting only; learners decide whether to use it.
+    A policy with a `numpy_policy()` method (deterministic actors) is run as that numpy policy,
+    inside the worker processes, whole episodes at a time (the same arithmetic with or without
+    workers); any other policy is called here once per step.
     """
+    to_numpy = getattr(policy, "numpy_policy", None)
+    if to_numpy is not None:
+        if len(seeds) != vec_env.n_envs:
+            raise ValueError(f"need {vec_env.n_envs} seeds, got {len(seeds)}")
+        if vec_env.workers > 0:
+            return vec_env.run_episodes(to_numpy(), seeds, steps)
+        policy = to_numpy()
     with single_torch_thread(vec_env.workers > 0):
         return _rollout(vec_env, policy, seeds, steps)
 

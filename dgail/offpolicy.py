@@ -86,6 +86,20 @@ def action_l2_term(weight: float) -> ActorTerm:
     return term
 
 
+class _Deterministic:
+    def __init__(self, agent: "DDPG"):
+        self.agent = agent
+
+    def __call__(self, obs, goal):
+        return self.agent.act(obs, goal)
+
+    def numpy_policy(self):
+        from dgail.numpy_policy import NumpyActor
+
+        a = self.agent
+        return NumpyActor(a.actor, a.obs_norm, a.goal_norm, a.config.clip_obs)
+
+
 def bc_term(weight: float, q_filter: bool = True) -> ActorTerm:
     """Behaviour cloning on the batch's demonstration rows (`is_demo`), optionally with the
     Q-filter of Nair et al. (2018): weight * mean_demo ||mu(s) - a||^2 * [Q(s, a) > Q(s, mu(s))]."""
@@ -158,7 +172,10 @@ class DDPG:
         return action.astype(np.float32)
 
     def policy(self, **noise) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
-        return lambda obs, goal: self.act(obs, goal, **noise)
+        """A batched policy; without noise it can also run inside env workers (numpy_policy)."""
+        if any(noise.get(k, 0) for k in ("noise_eps", "random_eps")):
+            return lambda obs, goal: self.act(obs, goal, **noise)
+        return _Deterministic(self)
 
     # ------------------------------------------------------------------ learning
     def to_batch(self, sample: dict[str, np.ndarray]) -> Batch:

@@ -95,4 +95,4 @@ def test_report_writes_figure_table_and_csv(tmp_path, cli):
     assert "| expert s0 | 2 | not reached |" in table
     assert len((out / "curves.csv").read_text().splitlines()) == 3
     result = cli("report", tmp_path / "nowhere", "--out", out)
-    assert result.exit_code == 2 and "not a run directory" in result.output
+    assert result.exit_code == 2 and "neither a run directory" in result.output

@@ -28,6 +28,7 @@ from dgail.offpolicy import bc_term
 from dgail.training import LoopConfig, Trainer
 
 REWARD_ACTIONS = ("policy", "stored")
+IM_ROWS = ("all", "demos", "exploration")
 ACTION_MEANS = ("policy", "stored")
 
 
@@ -62,6 +63,10 @@ class DGAILConfig:
     """Apply the actor loss to the demonstration half too. Eq. (16) uses exploration pairs only
     (False); on demo states D can only tell the policy's action from the expert's, so the IM loss
     there is a direct imitation signal, and it learnt push faster (docs/RESULTS.md)."""
+    im_rows: str = "all"
+    """Rows of the actor batch the IM loss -log D(s, mu(s)) is averaged over: 'all' (those the
+    actor loss uses), 'demos' (demonstration states only: there D can only judge the action) or
+    'exploration'."""
     bc_weight: float = 0.0
     """Beyond the paper: weight of a behaviour-cloning loss ||mu(s) - a||^2 on the demonstration
     rows of the actor batch (needs actor_on_demos); 0 = off (the paper's eq. 16)."""
@@ -75,6 +80,8 @@ class DGAILConfig:
     def __post_init__(self):
         if self.reward_action not in REWARD_ACTIONS:
             raise DgailError(f"reward_action must be one of {REWARD_ACTIONS}")
+        if self.im_rows not in IM_ROWS:
+            raise DgailError(f"im_rows must be one of {IM_ROWS}")
         if self.action_loss_mean not in ACTION_MEANS:
             raise DgailError(f"action_loss_mean must be one of {ACTION_MEANS}")
         for name in ("zeta1", "zeta2", "zeta3", "demo_ratio", "noise_eps", "random_eps",
@@ -122,7 +129,13 @@ class DGAIL(Trainer):
     def _im_loss(self, agent, batch, pi):
         if self.config.zeta2 == 0:
             return torch.zeros((), device=pi.device), {}
-        loss = self.config.zeta2 * self.disc.neg_log_d(batch["x"], pi).mean()
+        neg_log_d = self.disc.neg_log_d(batch["x"], pi)
+        if self.config.im_rows != "all":
+            keep = (batch["is_demo"] > 0.5) == (self.config.im_rows == "demos")
+            if not keep.any():
+                return torch.zeros((), device=pi.device), {}
+            neg_log_d = neg_log_d[keep]
+        loss = self.config.zeta2 * neg_log_d.mean()
         return loss, {"loss/im": loss.item()}
 
     def _action_loss(self, agent, batch, pi):

@@ -75,7 +75,7 @@ def record_demos(config: RecordConfig, out: str | Path, force: bool = False, res
     attempted = sum(int(b["attempted"]) for b in batches)
     successes = sum(int(b["successes"]) for b in batches)
     rng = np.random.default_rng([config.seed, attempted])
-    act = policy.act
+    act = policy  # deterministic: runs inside the env workers
     if config.noise > 0:
         def act(obs, goal):
             a = policy.act(obs, goal)
