@@ -56,6 +56,8 @@ def train(
     actor_on_demos: Optional[bool] = typer.Option(
         None, "--actor-on-demos/--actor-on-exploration",
         help="dgail: actor loss on both halves (default) or exploration only (eq. 16)."),
+    target_updates: Optional[str] = _opt("dgail: soft target updates once per 'episode' "
+                                         "(default) or per 'cycle'.", "--target-updates"),
     im_rows: Optional[str] = _opt("dgail: IM loss over 'all' actor rows, 'demos' or "
                                   "'exploration'.", "--im-rows"),
     action_loss_mean: Optional[str] = _opt("'policy' (batch mean of mu) or 'stored'.",

@@ -139,3 +139,37 @@ def test_non_finite_loss_stops_the_run_and_keeps_the_last_good_checkpoint(tmp_pa
     _, meta = read_checkpoint(tmp_path / "run" / "checkpoints" / "last.safetensors")
     assert meta["epoch"] == 1
     assert [r["epoch"] for r in metrics_rows(tmp_path / "run")] == ["0"]
+
+
+def test_target_networks_are_updated_once_per_episode_or_once_per_cycle(tmp_path, demo_file,
+                                                                        monkeypatch):
+    from dgail.offpolicy import DDPG
+
+    calls = {"n": 0}
+    real = DDPG.soft_update
+
+    def counting(self):
+        calls["n"] += 1
+        return real(self)
+
+    monkeypatch.setattr(DDPG, "soft_update", counting)
+    for mode, expected in (("episode", 2 * 2), ("cycle", 2)):  # 2 cycles of 2 envs
+        calls["n"] = 0
+        trainer = make_trainer(tmp_path, demo_file, mode, target_updates=mode)
+        trainer.train()
+        assert calls["n"] == expected, mode
+
+
+def test_im_loss_on_demonstration_rows_only(tmp_path, demo_file):
+    trainer = make_trainer(tmp_path, demo_file, im_rows="demos", ddpg=DDPGConfig(lr_critic=0.0))
+    rng = np.random.default_rng(0)
+    trainer.replay.store({k: v[:2] for k, v in read_demos(demo_file).episode_arrays().items()})
+    gen = trainer.agent.to_batch(trainer.replay.sample(8, rng))
+    demo = trainer.agent.to_batch(trainer.demo_buffer.sample(8, rng))
+    batch = {k: torch.cat([gen[k], demo[k]]) for k in ("x", "x_next", "action")}
+    batch["is_demo"] = torch.cat([torch.zeros(8), torch.ones(8)])
+    with torch.no_grad():
+        d = torch.sigmoid(trainer.disc.logits(demo["x"], trainer.agent.actor(demo["x"])))
+    metrics = trainer.agent.update(batch, reward_fn=trainer._reward,
+                                   actor_terms=trainer.actor_terms)
+    assert metrics["loss/im"] == pytest.approx(-20.0 * torch.log(d).mean().item(), rel=1e-5)

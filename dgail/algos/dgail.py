@@ -47,6 +47,10 @@ class DGAILConfig:
     40 in our measurements, docs/RESULTS.md)."""
     disc_updates: int = 1
     """N_d: discriminator steps per learning iteration."""
+    target_updates: str = "cycle"
+    """Soft target updates: 'episode' = one after each episode's share of the N iterations
+    (n_envs per cycle, as Algorithm 1 updates the targets after every episode), 'cycle' = one
+    per cycle of n_envs parallel episodes (the HER baselines' schedule)."""
     batch_size: int = 256
     """Mini-batch from each buffer (paper: 256)."""
     demo_ratio: float = 1.0
@@ -80,6 +84,8 @@ class DGAILConfig:
     def __post_init__(self):
         if self.reward_action not in REWARD_ACTIONS:
             raise DgailError(f"reward_action must be one of {REWARD_ACTIONS}")
+        if self.target_updates not in ("episode", "cycle"):
+            raise DgailError("target_updates must be 'episode' or 'cycle'")
         if self.im_rows not in IM_ROWS:
             raise DgailError(f"im_rows must be one of {IM_ROWS}")
         if self.action_loss_mean not in ACTION_MEANS:
@@ -151,7 +157,9 @@ class DGAIL(Trainer):
         episodes = self.collect(cfg.noise_eps, cfg.random_eps)
         self.agent.update_normalizers(episodes["observation"], episodes["desired_goal"])
         metrics = []
-        for _ in range(cfg.updates_per_cycle):
+        k = self.loop.n_envs if cfg.target_updates == "episode" else 1
+        soft_after = {round((j + 1) * cfg.updates_per_cycle / k) - 1 for j in range(k)}
+        for it in range(cfg.updates_per_cycle):
             gen = self.agent.to_batch(self.replay.sample(cfg.batch_size, self.rng))
             demo = self.agent.to_batch(self.demo_buffer.sample(self.demo_batch, self.rng))
             row = {}
@@ -168,7 +176,8 @@ class DGAIL(Trainer):
                                          actor_terms=self.actor_terms, q_weight=cfg.zeta1,
                                          actor_rows=rows))
             metrics.append(row)
-        self.agent.soft_update()
+            if it in soft_after:
+                self.agent.soft_update()
         return {f"train/{k}": float(np.mean([m[k] for m in metrics])) for k in metrics[0]}
 
     def evaluate(self) -> dict[str, float]:
