@@ -181,7 +181,7 @@ class PolicyCheckpoint:
 
     __call__ = act
 
-    def numpy_policy(self):
+    def numpy_policy(self, n: int = 0, steps: int = 0):
         from dgail.numpy_policy import NumpyActor
 
         return NumpyActor(self.actor, self.obs_norm, self.goal_norm, self.clip_obs)

@@ -251,7 +251,8 @@ class VecEnv:
         """One episode per env, each worker running its share with `policy` (picklable)."""
         seeds = np.asarray(seeds)
         for conn, a, b in zip(self._conns, self._bounds[:-1], self._bounds[1:]):
-            conn.send(("episodes", (policy, seeds[a:b], steps)))
+            part = policy.slice(a, b) if hasattr(policy, "slice") else policy
+            conn.send(("episodes", (part, seeds[a:b], steps)))
         parts = [conn.recv() for conn in self._conns]
         return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
@@ -286,7 +287,8 @@ def rollout(vec_env: VecEnv, policy: Policy, seeds: np.ndarray, steps: int = EPI
     Returns episode-major arrays: observation/achieved_goal/desired_goal (N, T+1, dim),
     action (N, T, act), env_reward (N, T), is_success (N, T) (after each step), seed (N,).
     The env reward is returned for reporting only; learners decide whether to use it.
-    A policy with a `numpy_policy()` method (deterministic actors) is run as that numpy policy,
+    A policy with a `numpy_policy(n, steps)` method (DDPG and checkpoint actors, with their
+    exploration noise drawn in advance) is run as that numpy policy,
     inside the worker processes, whole episodes at a time (the same arithmetic with or without
     workers); any other policy is called here once per step.
     """
@@ -294,9 +296,9 @@ def rollout(vec_env: VecEnv, policy: Policy, seeds: np.ndarray, steps: int = EPI
     if to_numpy is not None:
         if len(seeds) != vec_env.n_envs:
             raise ValueError(f"need {vec_env.n_envs} seeds, got {len(seeds)}")
+        policy = to_numpy(vec_env.n_envs, steps)
         if vec_env.workers > 0:
-            return vec_env.run_episodes(to_numpy(), seeds, steps)
-        policy = to_numpy()
+            return vec_env.run_episodes(policy, seeds, steps)
     with single_torch_thread(vec_env.workers > 0):
         return _rollout(vec_env, policy, seeds, steps)
 

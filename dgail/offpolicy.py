@@ -93,11 +93,31 @@ class _Deterministic:
     def __call__(self, obs, goal):
         return self.agent.act(obs, goal)
 
-    def numpy_policy(self):
+    def numpy_policy(self, n: int, steps: int):
         from dgail.numpy_policy import NumpyActor
 
         a = self.agent
         return NumpyActor(a.actor, a.obs_norm, a.goal_norm, a.config.clip_obs)
+
+
+class _Noisy(_Deterministic):
+    """Exploration: Gaussian noise and random actions from `rng` (see DDPG.act)."""
+
+    def __init__(self, agent: "DDPG", noise_eps: float = 0.0, random_eps: float = 0.0,
+                 rng: np.random.Generator | None = None):
+        assert rng is not None, "exploration needs an explicit rng"
+        super().__init__(agent)
+        self.noise = {"noise_eps": noise_eps, "random_eps": random_eps, "rng": rng}
+
+    def __call__(self, obs, goal):
+        return self.agent.act(obs, goal, **self.noise)
+
+    def numpy_policy(self, n: int, steps: int):
+        from dgail.numpy_policy import NoisyNumpyActor
+
+        return NoisyNumpyActor(super().numpy_policy(n, steps), self.noise["noise_eps"],
+                               self.noise["random_eps"], self.noise["rng"], n, steps,
+                               self.agent.spec.action_dim)
 
 
 def bc_term(weight: float, q_filter: bool = True) -> ActorTerm:
@@ -174,7 +194,7 @@ class DDPG:
     def policy(self, **noise) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
         """A batched policy; without noise it can also run inside env workers (numpy_policy)."""
         if any(noise.get(k, 0) for k in ("noise_eps", "random_eps")):
-            return lambda obs, goal: self.act(obs, goal, **noise)
+            return _Noisy(self, **noise)
         return _Deterministic(self)
 
     # ------------------------------------------------------------------ learning

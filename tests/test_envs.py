@@ -92,3 +92,18 @@ def _alive(pid):
         return False
     with open(f"/proc/{pid}/stat") as f:  # a zombie is dead for our purposes
         return f.read().split()[2] != "Z"
+
+
+def test_a_noisy_ddpg_rollout_is_the_same_in_workers_and_in_process():
+    from dgail.offpolicy import DDPG
+
+    agent = DDPG(task_spec("push"), seed=3)
+    seeds = task_seeds("train", 0, 4)
+    out = []
+    for workers in (0, 2):
+        rng = np.random.default_rng(7)
+        with VecEnv("push", 4, workers=workers) as venv:
+            out.append(rollout(venv, agent.policy(noise_eps=0.2, random_eps=0.3, rng=rng), seeds))
+    for key in ("observation", "action", "is_success"):
+        np.testing.assert_array_equal(out[0][key], out[1][key])
+    assert np.abs(out[0]["action"]).max() <= 1.0
