@@ -47,7 +47,7 @@ def train(
                                          "--grad-penalty"),
     num_demos: Optional[int] = _opt("Use the first N demonstration episodes.", "--num-demos"),
     demo_ratio: Optional[float] = _opt("Demo samples per exploration sample (1).", "--demo-ratio"),
-    bc_weight: Optional[float] = _opt("Weight of a BC loss on demo rows (ddpgfd, dgail; 0: off).",
+    bc_weight: Optional[float] = _opt("Weight of a BC loss on demo rows (dgail 100, ddpgfd 0).",
                                       "--bc-weight"),
     q_filter: Optional[bool] = typer.Option(None, "--q-filter/--no-q-filter",
                                             help="BC only where Q prefers the demo action."),
@@ -58,8 +58,8 @@ def train(
         help="dgail: actor loss on both halves (default) or exploration only (eq. 16)."),
     target_updates: Optional[str] = _opt("dgail: soft target updates once per 'episode' "
                                          "(default) or per 'cycle'.", "--target-updates"),
-    im_rows: Optional[str] = _opt("dgail: IM loss over 'all' actor rows, 'demos' or "
-                                  "'exploration'.", "--im-rows"),
+    im_rows: Optional[str] = _opt("dgail: IM loss over 'demos' rows (default), 'all' actor "
+                                  "rows or 'exploration'.", "--im-rows"),
     action_loss_mean: Optional[str] = _opt("'policy' (batch mean of mu) or 'stored'.",
                                            "--action-loss-mean"),
     n_envs: Optional[int] = _opt("Parallel envs = episodes per cycle (10).", "--n-envs"),

@@ -84,9 +84,19 @@ def _offpolicy_loop(**kw) -> LoopConfig:
         TRAIN_LOOP.ddpg, adam_betas=(0.9, 0.99)), **kw)
 
 
+# `dgail train` defaults for dgail, chosen by measurement (docs/RESULTS.md, section 4); the
+# dataclass defaults stay those of earlier runs so their config.json files resume faithfully.
+DGAIL_TRAIN_DEFAULTS = {"bc_weight": 100.0, "im_rows": "demos", "target_updates": "episode"}
+
+
 def _dgail_default():
     from dgail.algos.dgail import DGAILConfig
-    return DGAILConfig(loop=_offpolicy_loop())
+    return DGAILConfig(loop=_offpolicy_loop(), **DGAIL_TRAIN_DEFAULTS)
+
+
+def _ddpg_gail_default():
+    from dgail.algos.dgail import DGAILConfig
+    return DGAILConfig(loop=_offpolicy_loop(), target_updates="episode")
 
 
 def _her_default(cls):
@@ -110,7 +120,7 @@ def _methods() -> dict[str, Method]:
         Method("ddpgfd", "DDPG + HER over exploration and demonstration buffers, env reward",
                True, DDPGFD_OPTIONS, _her_default(DDPGfDConfig), DDPGfD),
         Method("ddpg-gail", "GAIL with a DDPG generator only (zeta2 = zeta3 = 0)",
-               True, DDPG_GAIL_OPTIONS, _dgail_default, DDPGGAIL,
+               True, DDPG_GAIL_OPTIONS, _ddpg_gail_default, DDPGGAIL,
                lambda c: ddpg_gail_config(c).resolved()),
         Method("sgail", "GAIL with a PPO generator (Stable-Baselines3)",
                True, SGAIL_OPTIONS, SGAILConfig, SGAIL),
