@@ -60,8 +60,8 @@ class Discriminator:
     def update(self, demo_x, demo_a, gen_x, gen_a, autocast=None) -> dict[str, float]:
         """One step of eq. (12)."""
         with autocast if autocast is not None else torch.autocast("cpu", enabled=False):
-            demo_logit = self.net(demo_x, demo_a)
-            gen_logit = self.net(gen_x, gen_a)
+            logits = self.net(torch.cat([demo_x, gen_x]), torch.cat([demo_a, gen_a]))
+        demo_logit, gen_logit = logits[: len(demo_x)], logits[len(demo_x):]
         loss = (F.binary_cross_entropy_with_logits(demo_logit, torch.ones_like(demo_logit))
                 + F.binary_cross_entropy_with_logits(gen_logit, torch.zeros_like(gen_logit)))
         if self.config.grad_penalty > 0:

@@ -151,6 +151,11 @@ def _stack(obs_list):
 
 
 def _worker(conn, task: str, n: int, env_kwargs: dict, parent_pid: int):
+    from threadpoolctl import threadpool_limits
+
+    # one BLAS thread per worker: the policy's small matmuls gain nothing from more, and idle
+    # OpenBLAS threads spin on the cores the other worker's MuJoCo needs (measured: 2x slower)
+    threadpool_limits(1)
     envs = [make_env(task, **env_kwargs) for _ in range(n)]
     try:
         while True:

@@ -221,8 +221,12 @@ class DDPG:
         """One critic and one actor step. `actor_rows` (bool mask) restricts the actor loss to
         some rows of the batch (e.g. exploration samples only)."""
         lo, hi = self.config.resolved_target_clip()
+        # mu(s) once, with its graph: the reward source may read it (batch["pi"], detached) and
+        # the actor step below uses it (the actor's weights do not change in between)
+        with self.autocast():
+            pi_all = self.actor(batch["x"])
         with torch.no_grad(), self.autocast():
-            reward = reward_fn(self, batch).float()
+            reward = reward_fn(self, {**batch, "pi": pi_all.detach()}).float()
             q_next = self.critic_target(batch["x_next"], self.actor_target(batch["x_next"]))
             target = (reward + self.config.gamma * q_next).clamp(lo, hi)
         with self.autocast():
@@ -233,10 +237,10 @@ class DDPG:
         self.critic_opt.step()
 
         actor_batch = batch if actor_rows is None else {k: v[actor_rows] for k, v in batch.items()}
+        pi = pi_all if actor_rows is None else pi_all[actor_rows]
         metrics = {"loss/critic": critic_loss.item(), "q/mean": q.detach().mean().item(),
                    "reward/mean": reward.mean().item()}
         with self.autocast():
-            pi = self.actor(actor_batch["x"])
             q_pi = self.critic(actor_batch["x"], pi)
             actor_loss = -q_weight * q_pi.mean()
             for term in actor_terms:

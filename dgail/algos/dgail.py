@@ -127,7 +127,7 @@ class DGAIL(Trainer):
     # ------------------------------------------------------------------ pieces plugged into DDPG
     def _reward(self, agent, batch):
         if self.config.reward_action == "policy":
-            action = agent.actor(batch["x"])
+            action = batch["pi"] if "pi" in batch else agent.actor(batch["x"])
         else:
             action = batch["action"]
         return self.disc.reward(batch["x"], action)
@@ -135,13 +135,13 @@ class DGAIL(Trainer):
     def _im_loss(self, agent, batch, pi):
         if self.config.zeta2 == 0:
             return torch.zeros((), device=pi.device), {}
-        neg_log_d = self.disc.neg_log_d(batch["x"], pi)
+        x = batch["x"]
         if self.config.im_rows != "all":
             keep = (batch["is_demo"] > 0.5) == (self.config.im_rows == "demos")
             if not keep.any():
                 return torch.zeros((), device=pi.device), {}
-            neg_log_d = neg_log_d[keep]
-        loss = self.config.zeta2 * neg_log_d.mean()
+            x, pi = x[keep], pi[keep]
+        loss = self.config.zeta2 * self.disc.neg_log_d(x, pi).mean()
         return loss, {"loss/im": loss.item()}
 
     def _action_loss(self, agent, batch, pi):
