@@ -134,3 +134,17 @@ def test_sgail_never_reads_the_environment_reward(tmp_path, demo_file, monkeypat
     monkeypatch.setattr(envs.RewardFn, "__call__", no_reward)
     assert run("poisoned") == clean
     assert all(np.isfinite(float(r["train/ppo/value_loss"])) for r in clean)
+
+
+def test_sgail_checkpoint_actor_is_the_ppo_policys_deterministic_action(tmp_path, demo_file):
+    from dgail.algos.sgail import SGAIL
+    from dgail.configs import to_dict
+
+    config = build_config("sgail", "push", {**TINY, "cycles": 1, "n_steps": 50}, demos="x")
+    demos = read_demos(demo_file)
+    trainer = SGAIL(config, RunDir.create(tmp_path / "r", to_dict(config)), demos)
+    obs, goal = demos.observations[:, 5], demos.desired_goals[:, 5]
+    sb3 = trainer.agent.act(obs, goal)
+    ours = trainer.agent.numpy_policy()(obs, goal)
+    np.testing.assert_allclose(ours, sb3, atol=1e-5)
+    assert np.abs(sb3).max() <= 1.0

@@ -167,7 +167,15 @@ class PPOAgent:
         return np.asarray(action, np.float32)
 
     def policy(self, **noise):
-        return lambda obs, goal: self.act(obs, goal)
+        return self
+
+    __call__ = act
+
+    def numpy_policy(self, n: int = 0, steps: int = 0):
+        """The deterministic action as a numpy MLP, so evaluation runs inside the env workers."""
+        from dgail.numpy_policy import NumpyActor
+
+        return NumpyActor(self.actor, self.obs_norm, self.goal_norm, self.config.clip_obs)
 
     def normalizers(self):
         return {"obs": self.obs_norm, "goal": self.goal_norm}
