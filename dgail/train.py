@@ -20,10 +20,13 @@ def demo_cache_dir() -> Path:
 
 
 def default_demos(task: str, n: int = 1000, seed: int = 0, on_batch=None) -> Path:
-    """Demonstrations from the builtin expert, recorded on first use and cached."""
-    from dgail.data.record import RecordConfig, parts_dir, record_demos
+    """Demonstrations from the builtin expert, recorded on first use and cached (the file name
+    holds the expert's checksum, so a newer shipped expert records afresh)."""
+    from dgail.data.record import RecordConfig, parts_dir, record_demos, sha256
+    from dgail.expert import builtin_path
 
-    path = demo_cache_dir() / f"{task}-builtin-n{n}-s{seed}.h5"
+    expert = sha256(builtin_path(task))[:12]
+    path = demo_cache_dir() / f"{task}-builtin-{expert}-n{n}-s{seed}.h5"
     if not path.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
         kwargs = {"on_batch": on_batch} if on_batch else {}

@@ -153,3 +153,16 @@ def test_sigkill_mid_recording_keeps_completed_episodes_and_resumes(tmp_path):
     assert demos.n_episodes == 200
     np.testing.assert_array_equal(demos.seeds, task_seeds("record", 0, 200))
     assert validate_demos(out) == []
+
+
+def test_default_demos_are_recorded_once_and_keyed_by_the_expert(tmp_path, monkeypatch):
+    from dgail.data.record import sha256
+    from dgail.expert import builtin_path
+    from dgail.train import default_demos
+
+    monkeypatch.setenv("DGAIL_CACHE", str(tmp_path))
+    path = default_demos("push", n=3)
+    assert sha256(builtin_path("push"))[:12] in path.name and path.parent == tmp_path / "demos"
+    stamp = path.stat().st_mtime_ns
+    assert default_demos("push", n=3) == path and path.stat().st_mtime_ns == stamp
+    assert read_demos(path).n_episodes == 3
