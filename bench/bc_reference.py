@@ -15,7 +15,7 @@ import time
 import numpy as np
 import torch
 
-from dgail.algos.ddpgfd import demo_replay
+from dgail.replay import demo_replay
 from dgail.data import load_demos
 from dgail.envs import VecEnv, task_seeds, task_spec
 from dgail.offpolicy import DDPG, DDPGConfig

@@ -88,22 +88,16 @@ def print_eval_table(result: dict, title: str) -> None:
                   f"{result['seed_range'][0]}..{result['seed_range'][1]} (held out)")
 
 
-@expert_app.command("export")
 @user_errors
-def expert_export(
-    run_dir: Path = typer.Argument(..., help="A finished expert run directory."),
+def export_policy(
+    run_dir: Path = typer.Argument(..., help="A run directory (an expert's or any method's)."),
     out: Path = typer.Argument(..., help="Policy file to write (.safetensors)."),
     episodes: int = typer.Option(1000, help="Held-out episodes to measure and record."),
     checkpoint: str = typer.Option("best", help="best (by monitor success) or last."),
     force: bool = typer.Option(False, help="Overwrite an existing file."),
 ):
-    """Write a run's policy as a standalone expert, with its held-out success measured."""
-    export_policy(run_dir, out, episodes, checkpoint, force)
-
-
-def export_policy(run_dir: Path, out: Path, episodes: int, checkpoint: str, force: bool) -> None:
-    """A run's best/last actor as a standalone policy file, with its held-out success measured
-    and recorded in the metadata (used for the shipped builtin policies)."""
+    """Write a run's policy as a standalone file (loadable by `dgail eval`, and as an expert),
+    its held-out success measured and recorded in it (how the builtin policies are made)."""
     from dgail.checkpoints import PolicyCheckpoint, save_checkpoint
     from dgail.errors import DgailError
     from dgail.evaluation import evaluate_checkpoint
@@ -126,3 +120,7 @@ def export_policy(run_dir: Path, out: Path, episodes: int, checkpoint: str, forc
     out.parent.mkdir(parents=True, exist_ok=True)
     save_checkpoint(out, meta, {"actor": policy.actor})
     console.print(f"wrote {out}")
+
+
+# `dgail expert export` and `dgail export` are the same command
+expert_app.command("export")(export_policy)

@@ -182,17 +182,6 @@ def print_imitation_table(result: dict) -> None:
     console.print(f"policy: {result['policy']}  (a task never completed counts as 50 steps)")
 
 
-@app.command("export")
-@user_errors
-def export(
-    run_dir: Path = typer.Argument(..., help="A run directory (any method)."),
-    out: Path = typer.Argument(..., help="Policy file to write (.safetensors)."),
-    episodes: int = typer.Option(1000, help="Held-out episodes to measure and record."),
-    checkpoint: str = typer.Option("best", help="best (by monitor success) or last."),
-    force: bool = typer.Option(False, help="Overwrite an existing file."),
-):
-    """Write a run's policy as a standalone file (loadable by `dgail eval`), its held-out
-    success measured and recorded in it."""
-    from cli.expert_cmds import export_policy
+from cli.expert_cmds import export_policy  # noqa: E402
 
-    export_policy(run_dir, out, episodes, checkpoint, force)
+app.command("export")(export_policy)  # the same command as `dgail expert export`

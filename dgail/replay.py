@@ -6,9 +6,12 @@ achieved later in the same episode is three array operations (Andrychowicz et al
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from dgail.data import Demos
 
 ComputeReward = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
@@ -90,3 +93,22 @@ class EpisodeReplay:
 
     def sample(self, batch_size, rng, future_p=0.0, compute_reward=None) -> dict[str, np.ndarray]:
         return sample_transitions(self.data, len(self), batch_size, rng, future_p, compute_reward)
+
+
+def demo_replay(demos: "Demos", task: str, num_demos: int | None) -> tuple[EpisodeReplay, float]:
+    """The first `num_demos` episodes of `demos` as a replay buffer, and their success rate."""
+    from dgail.envs import EPISODE_STEPS
+    from dgail.errors import DgailError
+
+    if demos.task != task:
+        raise DgailError(f"{demos.path}: demonstrations are for task {demos.task!r}, not {task!r}")
+    n = demos.n_episodes if num_demos is None else min(num_demos, demos.n_episodes)
+    if n < 1:
+        raise DgailError(f"{demos.path}: no demonstration episodes to learn from")
+    if demos.actions.shape[1] != EPISODE_STEPS:
+        raise DgailError(f"{demos.path}: episodes have {demos.actions.shape[1]} steps, "
+                         f"expected {EPISODE_STEPS}")
+    arrays = {k: v[:n] for k, v in demos.episode_arrays().items()}
+    buffer = EpisodeReplay(n, EPISODE_STEPS, {k: v.shape[-1] for k, v in arrays.items()})
+    buffer.store(arrays)
+    return buffer, float(demos.success[:n].mean())

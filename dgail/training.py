@@ -23,7 +23,7 @@ from dgail.envs import EPISODE_STEPS, VecEnv, rollout, task_seeds, task_spec
 from dgail.errors import DgailError
 from dgail.evaluation import ewma, success_stats
 from dgail.offpolicy import DDPG, DDPGConfig
-from dgail.replay import EpisodeReplay
+from dgail.replay import EpisodeReplay, demo_replay
 from dgail.runs import RunDir, new_run_dir, restore_rng, rng_state
 
 
@@ -63,6 +63,8 @@ class Trainer:
     uses_replay = True
     """Off-policy methods keep an episode replay (persisted per epoch for resume); on-policy
     ones (sgail) do not."""
+    demo_success_rate: float | None = None
+    """Set by methods that learn from demonstrations; reported with every epoch."""
 
     def __init__(self, config, run: RunDir):
         self.config, self.run = config, run
@@ -101,6 +103,13 @@ class Trainer:
         pass
 
     # ---------------------------------------------------------------- shared helpers
+    def use_demos(self, demos, num_demos: int | None) -> None:
+        """Demonstrations as `self.demo_buffer` (checked against the task), their success rate
+        for the metrics, and their statistics in the agent's input normalisers."""
+        self.demo_buffer, self.demo_success_rate = demo_replay(demos, self.loop.task, num_demos)
+        data = self.demo_buffer.data
+        self.agent.update_normalizers(data["observation"], data["desired_goal"])
+
     def collect(self, noise_eps: float, random_eps: float) -> dict[str, np.ndarray]:
         """One exploration episode per env, stored in the replay; returns the episodes."""
         seeds = task_seeds("train", self.loop.seed, self.loop.n_envs, start=self.episodes)
@@ -115,8 +124,11 @@ class Trainer:
         n = self.loop.test_episodes
         seeds = task_seeds("monitor", self.loop.seed, n, start=self.epoch * n)
         stats = evaluate_policy(self.venv, self.agent.policy(), seeds)
-        return {"eval/success_rate": stats["success_rate"],
-                "eval/steps_to_success": stats["mean_steps_to_success"]}
+        out = {"eval/success_rate": stats["success_rate"],
+               "eval/steps_to_success": stats["mean_steps_to_success"]}
+        if self.demo_success_rate is not None:
+            out["demo/success_rate"] = self.demo_success_rate
+        return out
 
     # ---------------------------------------------------------------- the loop
     def train(self, callbacks: Callbacks = Callbacks()) -> list[dict]:

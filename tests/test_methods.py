@@ -46,6 +46,12 @@ def test_each_method_runs_two_epochs_through_the_cli_and_evaluates(method, tmp_p
     assert RunDir.open(run).config()["method"] == method
     result = cli("eval", run, "--episodes", "2", "--workers", "0")
     assert result.exit_code == 0 and "success rate" in result.output
+    policy = tmp_path / "policy.safetensors"
+    assert cli("export", run, policy, "--episodes", "2").exit_code == 0
+    result = cli("export", run, policy, "--episodes", "2")
+    assert result.exit_code == 2 and "--force" in result.output
+    result = cli("eval", "--policy", policy, "--episodes", "2", "--workers", "0")
+    assert result.exit_code == 0 and "success rate" in result.output
 
 
 def test_an_option_of_another_method_is_refused(demo_file, cli):

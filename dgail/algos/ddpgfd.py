@@ -18,7 +18,6 @@ from dgail.algos.ddpg_her import DDPGHER, HERConfig
 from dgail.data import Demos
 from dgail.errors import DgailError
 from dgail.offpolicy import bc_term
-from dgail.replay import EpisodeReplay
 
 
 @dataclass(frozen=True)
@@ -39,33 +38,12 @@ class DDPGfDConfig(HERConfig):
             raise DgailError(f"bc_weight must be >= 0, not {self.bc_weight}")
 
 
-def demo_replay(demos: Demos, task: str, num_demos: int | None) -> tuple[EpisodeReplay, float]:
-    """The first `num_demos` episodes of `demos` as a replay buffer, and their success rate."""
-    from dgail.envs import EPISODE_STEPS
-
-    if demos.task != task:
-        raise DgailError(f"{demos.path}: demonstrations are for task {demos.task!r}, not {task!r}")
-    n = demos.n_episodes if num_demos is None else min(num_demos, demos.n_episodes)
-    if n < 1:
-        raise DgailError(f"{demos.path}: no demonstration episodes to learn from")
-    if demos.actions.shape[1] != EPISODE_STEPS:
-        raise DgailError(f"{demos.path}: episodes have {demos.actions.shape[1]} steps, "
-                         f"expected {EPISODE_STEPS}")
-    arrays = {k: v[:n] for k, v in demos.episode_arrays().items()}
-    buffer = EpisodeReplay(n, EPISODE_STEPS, {k: v.shape[-1] for k, v in arrays.items()})
-    buffer.store(arrays)
-    return buffer, float(demos.success[:n].mean())
-
-
 class DDPGfD(DDPGHER):
     method = "ddpgfd"
 
     def __init__(self, config: DDPGfDConfig, run, demos: Demos):
         super().__init__(config, run)
-        self.demo_buffer, self.demo_success_rate = demo_replay(demos, self.loop.task,
-                                                               config.num_demos)
-        data = self.demo_buffer.data
-        self.agent.update_normalizers(data["observation"], data["desired_goal"])
+        self.use_demos(demos, config.num_demos)
         self.demo_batch = max(1, int(round(config.batch_size * config.demo_ratio)))
         if config.bc_weight > 0:
             self.actor_terms = [*self.actor_terms, bc_term(config.bc_weight, config.q_filter)]
@@ -80,6 +58,3 @@ class DDPGfD(DDPGHER):
         batch["is_demo"] = np.concatenate([np.zeros(len(gen["obs"]), np.float32),
                                            np.ones(len(demo["obs"]), np.float32)])
         return batch
-
-    def evaluate(self) -> dict[str, float]:
-        return {**super().evaluate(), "demo/success_rate": self.demo_success_rate}

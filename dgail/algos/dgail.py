@@ -20,7 +20,6 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import torch
 
-from dgail.algos.ddpgfd import demo_replay
 from dgail.data import Demos
 from dgail.discriminator import Discriminator, DiscriminatorConfig
 from dgail.errors import DgailError
@@ -110,10 +109,7 @@ class DGAIL(Trainer):
 
     def __init__(self, config: DGAILConfig, run, demos: Demos):
         super().__init__(config, run)
-        self.demo_buffer, self.demo_success_rate = demo_replay(demos, self.loop.task,
-                                                               config.num_demos)
-        data = self.demo_buffer.data
-        self.agent.update_normalizers(data["observation"], data["desired_goal"])
+        self.use_demos(demos, config.num_demos)
         self.disc = Discriminator(self.spec, config.disc, seed=self.loop.seed,
                                   device=self.agent.device)
         self.demo_batch = max(1, int(round(config.batch_size * config.demo_ratio)))
@@ -179,11 +175,6 @@ class DGAIL(Trainer):
             if it in soft_after:
                 self.agent.soft_update()
         return {f"train/{k}": float(np.mean([m[k] for m in metrics])) for k in metrics[0]}
-
-    def evaluate(self) -> dict[str, float]:
-        out = super().evaluate()
-        out["demo/success_rate"] = self.demo_success_rate
-        return out
 
     # ------------------------------------------------------------------ checkpoint extras
     def extra_state(self):

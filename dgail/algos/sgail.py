@@ -18,7 +18,6 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from dgail.algos.ddpgfd import demo_replay
 from dgail.data import Demos
 from dgail.discriminator import Discriminator, DiscriminatorConfig
 from dgail.envs import EPISODE_STEPS, flatten_input, single_torch_thread
@@ -26,6 +25,7 @@ from dgail.errors import DgailError
 from dgail.nets import HIDDEN, Actor
 from dgail.normalizer import Normalizer
 from dgail.offpolicy import DDPGConfig
+from dgail.replay import demo_replay
 from dgail.training import LoopConfig, Trainer
 
 
@@ -238,9 +238,6 @@ class SGAIL(Trainer):
         logged = {f"train/ppo/{k.split('/', 1)[1]}": float(v)
                   for k, v in model.logger.name_to_value.items() if k.startswith("train/")}
         return {**logged, **{f"train/{k}": v for k, v in self._disc_metrics.items()}}
-
-    def evaluate(self) -> dict[str, float]:
-        return {**super().evaluate(), "demo/success_rate": self.demo_success_rate}
 
     def extra_state(self):
         return {"discriminator": self.disc.net}, {"discriminator": self.disc.opt}, {}
