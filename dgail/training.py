@@ -146,7 +146,7 @@ class Trainer:
                     callbacks.on_cycle(self.epoch, c)
                 row = {"epoch": self.epoch, "episodes": self.episodes,
                        "env_steps": self.episodes * EPISODE_STEPS}
-                row.update(_mean_metrics(cycle_metrics))
+                row.update(mean_metrics(cycle_metrics))
                 row.update(self.evaluate())
                 success = row["eval/success_rate"]
                 self.ewma_success = success if self.ewma_success is None else ewma(
@@ -231,9 +231,10 @@ def evaluate_policy(venv: VecEnv, policy, seeds: np.ndarray) -> dict[str, float]
     return success_stats(np.concatenate(finals))
 
 
-def _mean_metrics(rows: list[dict[str, float]]) -> dict[str, float]:
+def mean_metrics(rows: list[dict[str, float]], prefix: str = "") -> dict[str, float]:
+    """Per key, the mean over the rows that have it (keys sorted, optionally prefixed)."""
     keys = {k for r in rows for k in r}
-    return {k: float(np.mean([r[k] for r in rows if k in r])) for k in sorted(keys)}
+    return {prefix + k: float(np.mean([r[k] for r in rows if k in r])) for k in sorted(keys)}
 
 
 def _concat(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:

@@ -14,7 +14,7 @@ import numpy as np
 from dgail.envs import RewardFn
 from dgail.offpolicy import action_l2_term
 from dgail.replay import her_future_probability, sample_transitions
-from dgail.training import LoopConfig, Trainer
+from dgail.training import LoopConfig, Trainer, mean_metrics
 
 
 @dataclass(frozen=True)
@@ -49,8 +49,7 @@ class DDPGHER(Trainer):
             metrics.append(self.agent.update(self.agent.to_batch(self.sample_batch()),
                                              actor_terms=self.actor_terms))
         self.agent.soft_update()
-        keys = {k for m in metrics for k in m}
-        return {f"train/{k}": float(np.mean([m[k] for m in metrics if k in m])) for k in keys}
+        return mean_metrics(metrics, "train/")
 
     def sample_batch(self) -> dict[str, np.ndarray]:
         """One HER-relabelled batch with the env's reward recomputed (DDPGfD adds demos)."""

@@ -17,14 +17,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-import numpy as np
 import torch
 
 from dgail.data import Demos
 from dgail.discriminator import Discriminator, DiscriminatorConfig
 from dgail.errors import DgailError
 from dgail.offpolicy import bc_term
-from dgail.training import LoopConfig, Trainer
+from dgail.training import LoopConfig, Trainer, mean_metrics
 
 REWARD_ACTIONS = ("policy", "stored")
 IM_ROWS = ("all", "demos", "exploration")
@@ -174,7 +173,7 @@ class DGAIL(Trainer):
             metrics.append(row)
             if it in soft_after:
                 self.agent.soft_update()
-        return {f"train/{k}": float(np.mean([m[k] for m in metrics])) for k in metrics[0]}
+        return mean_metrics(metrics, "train/")
 
     # ------------------------------------------------------------------ checkpoint extras
     def extra_state(self):
