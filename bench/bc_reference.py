@@ -38,14 +38,10 @@ def main() -> None:
     start = time.perf_counter()
     with VecEnv(demos.task, 20) as venv:
         for step in range(1, args.steps + 1):
-            batch = agent.to_batch(buffer.sample(256, rng))
-            loss = (agent.actor(batch["x"]) - batch["action"]).pow(2).sum(-1).mean()
-            agent.actor_opt.zero_grad()
-            loss.backward()
-            agent.actor_opt.step()
+            loss = agent.bc_step(agent.to_batch(buffer.sample(256, rng)))
             if step % args.every == 0:
                 stats = evaluate_policy(venv, agent.policy(), task_seeds("monitor", args.seed, 100))
-                print(f"step {step:6d}  bc loss {loss.item():.4f}  success "
+                print(f"step {step:6d}  bc loss {loss:.4f}  success "
                       f"{stats['success_rate']:.2f}  {time.perf_counter() - start:.0f} s", flush=True)
 
 

@@ -35,8 +35,15 @@ def epoch_progress(console: Console, cycles_per_epoch: int, label: str):
                                f"ewma {row['eval/success_ewma']:.3f}  "
                                f"wall {row['time/wall_s']:.0f}s", highlight=False)
 
+    def on_pretrain(step: int, steps: int):
+        if "pretrain" not in state:
+            state["pretrain"] = progress.add_task("pretraining (BC on demos)", total=steps,
+                                                  status="")
+        progress.update(state["pretrain"], completed=step)
+
     with progress:
-        yield Callbacks(on_start=on_start, on_cycle=on_cycle, on_epoch=on_epoch)
+        yield Callbacks(on_start=on_start, on_cycle=on_cycle, on_epoch=on_epoch,
+                        on_pretrain=on_pretrain)
 
 
 class RecordProgress:

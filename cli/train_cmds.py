@@ -51,6 +51,8 @@ def train(
                                       "--bc-weight"),
     q_filter: Optional[bool] = typer.Option(None, "--q-filter/--no-q-filter",
                                             help="BC only where Q prefers the demo action."),
+    pretrain_steps: Optional[int] = _opt("dgail: behaviour-cloning steps on the demos before "
+                                         "epoch 0 (no env interaction).", "--pretrain-steps"),
     her_k: Optional[int] = _opt("HER relabelled goals per real goal (4).", "--her-k"),
     n_steps: Optional[int] = _opt("sgail: PPO rollout steps per env (500).", "--n-steps"),
     actor_on_demos: Optional[bool] = typer.Option(

@@ -253,6 +253,23 @@ class DDPG:
         metrics["loss/actor"] = actor_loss.item()
         return metrics
 
+    def bc_step(self, batch: Batch) -> float:
+        """One actor step of plain behaviour cloning, mean ||mu(s) - a||^2 (pretraining on
+        demonstrations; no critic, no reward)."""
+        with self.autocast():
+            pi = self.actor(batch["x"])
+        loss = (pi.float() - batch["action"]).pow(2).sum(-1).mean()
+        self.actor_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        self.actor_opt.step()
+        return loss.item()
+
+    @torch.no_grad()
+    def sync_targets(self) -> None:
+        """Hard copy of the main networks into their targets."""
+        self.actor_target.load_state_dict(self.actor.state_dict())
+        self.critic_target.load_state_dict(self.critic.state_dict())
+
     @torch.no_grad()
     def soft_update(self) -> None:
         tau = 1.0 - self.config.polyak

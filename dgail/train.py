@@ -52,11 +52,11 @@ DGAIL_OPTIONS = {
     "reward_action": "reward_action", "actor_on_demos": "actor_on_demos",
     "action_loss_mean": "action_loss_mean", "demo_ratio": "demo_ratio",
     "bc_weight": "bc_weight", "q_filter": "bc_q_filter", "im_rows": "im_rows",
-    "target_updates": "target_updates",
+    "target_updates": "target_updates", "pretrain_steps": "pretrain_steps",
 }
 DDPG_GAIL_OPTIONS = {k: v for k, v in DGAIL_OPTIONS.items()
                      if k not in ("zeta2", "zeta3", "actor_on_demos", "action_loss_mean",
-                                  "bc_weight", "q_filter", "im_rows")}
+                                  "bc_weight", "q_filter", "im_rows", "pretrain_steps")}
 HER_OPTIONS = {
     **LOOP_OPTIONS, **DDPG_OPTIONS, "updates": "updates_per_cycle", "batch_size": "batch_size",
     "noise": "noise_eps", "random_eps": "random_eps", "her_k": "her_k",

@@ -56,6 +56,7 @@ class Callbacks:
     on_start: Callable[[int, int], None] = lambda start_epoch, epochs: None
     on_cycle: Callable[[int, int], None] = lambda epoch, cycle: None
     on_epoch: Callable[[dict], None] = lambda row: None
+    on_pretrain: Callable[[int, int], None] = lambda step, steps: None
 
 
 class Trainer:
@@ -102,6 +103,12 @@ class Trainer:
     def restore_extra(self, tensors: dict, doc: dict) -> None:
         pass
 
+    def pretrain(self, callbacks: Callbacks) -> dict[str, float]:
+        """Work before the first epoch (no env interaction); its metrics join epoch 0's row and
+        its time the wall clock. Runs only on a fresh start: a run killed before its first
+        checkpoint restarts from scratch, so the same seed repeats it exactly."""
+        return {}
+
     # ---------------------------------------------------------------- shared helpers
     def use_demos(self, demos, num_demos: int | None) -> None:
         """Demonstrations as `self.demo_buffer` (checked against the task), their success rate
@@ -136,6 +143,11 @@ class Trainer:
         self.run.truncate_metrics(self.epoch)
         self.run.tensorboard(purge_step=self.epoch)
         self.venv = VecEnv(loop.task, loop.n_envs, workers=loop.workers)
+        pre_metrics: dict[str, float] = {}
+        if self.epoch == 0:
+            start = time.perf_counter()
+            pre_metrics = self.pretrain(callbacks)
+            self.wall_time += time.perf_counter() - start
         callbacks.on_start(self.epoch, loop.epochs)
         try:
             while self.epoch < loop.epochs:
@@ -147,6 +159,8 @@ class Trainer:
                 row = {"epoch": self.epoch, "episodes": self.episodes,
                        "env_steps": self.episodes * EPISODE_STEPS}
                 row.update(mean_metrics(cycle_metrics))
+                row.update(pre_metrics)
+                pre_metrics = {}
                 row.update(self.evaluate())
                 success = row["eval/success_rate"]
                 self.ewma_success = success if self.ewma_success is None else ewma(

@@ -173,3 +173,33 @@ def test_im_loss_on_demonstration_rows_only(tmp_path, demo_file):
     metrics = trainer.agent.update(batch, reward_fn=trainer._reward,
                                    actor_terms=trainer.actor_terms)
     assert metrics["loss/im"] == pytest.approx(-20.0 * torch.log(d).mean().item(), rel=1e-5)
+
+
+def test_bc_pretraining_fits_the_demo_actions_before_epoch_0(tmp_path, demo_file, monkeypatch):
+    from dgail.offpolicy import DDPG
+    from dgail.training import Callbacks
+
+    trainer = make_trainer(tmp_path, demo_file, pretrain_steps=200)
+    demo = trainer.agent.to_batch(trainer.demo_buffer.sample(256, np.random.default_rng(1)))
+
+    def bc_error():
+        with torch.no_grad():
+            return (trainer.agent.actor(demo["x"]) - demo["action"]).pow(2).sum(-1).mean().item()
+
+    before = bc_error()
+    trainer.pretrain(Callbacks())
+    assert bc_error() < 0.5 * before
+    for net, target in ((trainer.agent.actor, trainer.agent.actor_target),
+                        (trainer.agent.critic, trainer.agent.critic_target)):
+        for p, tp in zip(net.parameters(), target.parameters()):
+            assert torch.equal(p, tp)
+    # through the loop: once, before epoch 0, reported in its row
+    trainer = make_trainer(tmp_path, demo_file, "loop", pretrain_steps=20)
+    trainer.loop = dataclasses.replace(trainer.loop, epochs=2)
+    calls = []
+    real = DDPG.bc_step
+    monkeypatch.setattr(DDPG, "bc_step", lambda self, batch: calls.append(1) or real(self, batch))
+    trainer.train()
+    rows = metrics_rows(tmp_path / "loop")
+    assert len(calls) == 20
+    assert float(rows[0]["pretrain/steps"]) == 20 and rows[1].get("pretrain/steps", "") == ""

@@ -74,6 +74,9 @@ class DGAILConfig:
     rows of the actor batch (needs actor_on_demos); 0 = off (the paper's eq. 16)."""
     bc_q_filter: bool = False
     """Apply the BC loss only where Q(s, a_demo) > Q(s, mu(s)) (Nair et al.)."""
+    pretrain_steps: int = 0
+    """Beyond the paper: behaviour-cloning steps (batch_size demo pairs each) on the actor before
+    the first epoch, no env interaction; the targets then copy the actor. 0 = off."""
     num_demos: int | None = None
     """Use only the first N demonstration episodes (None: all)."""
     demos: str | None = None
@@ -94,6 +97,8 @@ class DGAILConfig:
                 raise DgailError(f"{name} must be >= 0, not {getattr(self, name)}")
         if self.updates_per_cycle < 1 or self.disc_updates < 0 or self.batch_size < 1:
             raise DgailError("updates_per_cycle and batch_size must be >= 1, disc_updates >= 0")
+        if self.pretrain_steps < 0:
+            raise DgailError(f"pretrain_steps must be >= 0, not {self.pretrain_steps}")
 
     def resolved(self) -> "DGAILConfig":
         """Fill the TD-target clip from the reward's range (the env's [-1/(1-g), 0] would be wrong)."""
@@ -145,6 +150,20 @@ class DGAIL(Trainer):
         mean = pi.mean(0) if self.config.action_loss_mean == "policy" else batch["action"].mean(0)
         loss = self.config.zeta3 * (pi - mean).pow(2).sum(-1).mean()
         return loss, {"loss/action": loss.item()}
+
+    def pretrain(self, callbacks):
+        steps = self.config.pretrain_steps
+        if steps == 0:
+            return {}
+        losses = []
+        for step in range(1, steps + 1):
+            demo = self.agent.to_batch(self.demo_buffer.sample(self.config.batch_size, self.rng))
+            losses.append(self.agent.bc_step(demo))
+            if step % 250 == 0 or step == steps:
+                callbacks.on_pretrain(step, steps)
+        self.agent.sync_targets()
+        tail = losses[-100:]
+        return {"pretrain/steps": float(steps), "pretrain/bc_loss": sum(tail) / len(tail)}
 
     # ------------------------------------------------------------------ one cycle
     def cycle(self) -> dict[str, float]:
