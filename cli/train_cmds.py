@@ -78,7 +78,7 @@ def train(
 ):
     """Learn a task: DGAIL from demonstrations (never the env's reward) or a baseline."""
     from dgail.data import load_demos
-    from dgail.train import build_config, default_demos, get_method
+    from dgail.train import DEFAULT_NUM_DEMOS, build_config, default_demos, get_method
     from dgail.train import train as train_method
 
     options = {k: v for k, v in ctx.params.items()
@@ -94,11 +94,11 @@ def train(
     spec = get_method(method)
     if spec.needs_demos and demos is None:
         task = env or "push"
-        console.print(f"no --demos: using 1000 demonstrations of the builtin {task} expert "
-                      f"(recorded once, then cached)")
+        console.print(f"no --demos: using {DEFAULT_NUM_DEMOS} demonstrations of the builtin "
+                      f"{task} expert (recorded once, then cached)")
         from cli.progress import RecordProgress
 
-        progress = RecordProgress(console, 1000)
+        progress = RecordProgress(console, DEFAULT_NUM_DEMOS)
         try:
             demos = default_demos(task, on_batch=progress)
         finally:

@@ -19,7 +19,11 @@ def demo_cache_dir() -> Path:
     return Path(root) / "demos"
 
 
-def default_demos(task: str, n: int = 1000, seed: int = 0, on_batch=None) -> Path:
+DEFAULT_NUM_DEMOS = 10_000
+"""Episodes `dgail train` records from the builtin expert when no --demos is given."""
+
+
+def default_demos(task: str, n: int = DEFAULT_NUM_DEMOS, seed: int = 0, on_batch=None) -> Path:
     """Demonstrations from the builtin expert, recorded on first use and cached (the file name
     holds the expert's checksum, so a newer shipped expert records afresh)."""
     from dgail.data.record import RecordConfig, parts_dir, record_demos, sha256
@@ -89,7 +93,8 @@ def _offpolicy_loop(**kw) -> LoopConfig:
 
 # `dgail train` defaults for dgail, chosen by measurement (docs/RESULTS.md, section 4); the
 # dataclass defaults stay those of earlier runs so their config.json files resume faithfully.
-DGAIL_TRAIN_DEFAULTS = {"bc_weight": 100.0, "im_rows": "demos", "target_updates": "episode"}
+DGAIL_TRAIN_DEFAULTS = {"bc_weight": 100.0, "im_rows": "demos", "target_updates": "episode",
+                        "pretrain_steps": 10_000}
 
 
 def _dgail_default():

@@ -94,7 +94,8 @@ def test_environment_reward_is_never_used(tmp_path, demo_file, monkeypatch):
 
 def test_two_epoch_cli_run_writes_metrics_and_resumes(tmp_path, demo_file, cli):
     tiny = ["--cycles", "2", "--n-envs", "2", "--updates", "2", "--batch-size", "16",
-            "--test-episodes", "2", "--buffer-episodes", "20", "--workers", "0"]
+            "--test-episodes", "2", "--buffer-episodes", "20", "--workers", "0",
+            "--pretrain-steps", "20"]
     run = tmp_path / "run"
     result = cli("train", "--demos", demo_file, "--epochs", "1", *tiny, "--run-dir", run)
     assert result.exit_code == 0, result.output

@@ -24,6 +24,8 @@ def rows(run_dir):
 def flags(method):
     if method == "sgail":
         return [*TINY_FLAGS, "--cycles", "1", "--n-steps", "50", "--disc-updates", "2"]
+    if method == "dgail":
+        return [*TINY_FLAGS, *OFFPOLICY_FLAGS, "--pretrain-steps", "20"]
     return [*TINY_FLAGS, *OFFPOLICY_FLAGS]
 
 

@@ -10,7 +10,8 @@ from dgail.evaluation import success_stats, trajectory_mse_cm2
 from dgail.sweep import ablation_grid, make_grid
 
 TINY_TRAIN = ["--", "--cycles", "1", "--n-envs", "2", "--updates", "2", "--batch-size", "16",
-              "--test-episodes", "2", "--workers", "0", "--buffer-episodes", "20"]
+              "--test-episodes", "2", "--workers", "0", "--buffer-episodes", "20",
+              "--pretrain-steps", "20"]
 
 
 def epochs(run):
