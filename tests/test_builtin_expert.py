@@ -8,13 +8,15 @@ from dgail.checkpoints import builtin_policy, read_checkpoint
 from dgail.errors import DgailError
 
 
-def test_builtin_push_expert_succeeds(cli, tmp_path):
+@pytest.mark.parametrize("task, floor", [("push", 0.90),  # 98.3 % on 1000 held-out when shipped
+                                         ("pick-and-place", 0.85)])  # 96.4 %
+def test_builtin_expert_succeeds(cli, tmp_path, task, floor):
     out = tmp_path / "eval.json"
-    result = cli("expert", "eval", "--env", "push", "--expert", "builtin", "--episodes", "20",
+    result = cli("expert", "eval", "--env", task, "--expert", "builtin", "--episodes", "20",
                  "--n-envs", "10", "--json", out)
     assert result.exit_code == 0, result.output
     doc = json.loads(out.read_text())
-    assert doc["episodes"] == 20 and doc["success_rate"] >= 0.90
+    assert doc["episodes"] == 20 and doc["success_rate"] >= floor
     assert doc["seed_range"][0] >= 1_500_000_000  # held-out seeds
 
 
