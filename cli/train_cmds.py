@@ -174,11 +174,12 @@ def print_imitation_table(result: dict) -> None:
 
     table = Table(title=f"{result['task']}: imitation of {Path(result['demos']).name} "
                         f"({result['episodes']} tasks)")
-    for col in ("", "trajectory MSE (cm²)", "completion time (steps)", "success rate"):
+    for col in ("", "trajectory MSE (cm²)", "median over tasks", "completion time (steps)",
+                "success rate"):
         table.add_column(col, justify="right")
-    table.add_row("policy", f"{result['mse_cm2']:.3f}", f"{result['completion_time']:.3f}",
-                  f"{100 * result['success_rate']:.1f} %")
-    table.add_row("demonstrations", "0", f"{result['demo_completion_time']:.3f}",
+    table.add_row("policy", f"{result['mse_cm2']:.3f}", f"{result['mse_cm2_median']:.3f}",
+                  f"{result['completion_time']:.3f}", f"{100 * result['success_rate']:.1f} %")
+    table.add_row("demonstrations", "0", "0", f"{result['demo_completion_time']:.3f}",
                   f"{100 * result['demo_success_rate']:.1f} %")
     console.print(table)
     console.print(f"policy: {result['policy']}  (a task never completed counts as 50 steps)")

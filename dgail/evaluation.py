@@ -108,6 +108,7 @@ def imitation_metrics(policy: str, demos, episodes: int = 500, n_envs: int = 20,
     return {
         "task": loaded.spec.task, "policy": str(loaded.path), "demos": str(demos.path),
         "episodes": int(n), "mse_cm2": float(mse.mean()), "mse_cm2_std": float(mse.std()),
+        "mse_cm2_median": float(np.median(mse)),
         "completion_time": policy_stats["completion_time"],
         "success_rate": policy_stats["success_rate"],
         "demo_completion_time": demo_stats["completion_time"],

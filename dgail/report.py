@@ -243,16 +243,18 @@ def imitation_table(rows: list[tuple[RunInfo, dict]]) -> tuple[str, list[list]]:
     groups: dict[tuple[str, str], list[dict]] = {}
     for info, ev in rows:
         groups.setdefault((info.task, info.setting), []).append(ev)
-    lines = ["| task | setting | runs | trajectory MSE (cm²) | completion time (steps) | "
-             "success |", "|---|---|---|---|---|---|"]
-    table = [["task", "setting", "runs", "mse_cm2", "completion_time", "success_rate"]]
+    lines = ["| task | setting | runs | trajectory MSE (cm²) | median task MSE (cm²) | "
+             "completion time (steps) | success |", "|---|---|---|---|---|---|---|"]
+    table = [["task", "setting", "runs", "mse_cm2", "mse_cm2_median", "completion_time",
+              "success_rate"]]
     for (task, setting), evs in sorted(groups.items()):
         mse = float(np.mean([e["mse_cm2"] for e in evs]))
+        median = float(np.mean([e.get("mse_cm2_median", np.nan) for e in evs]))
         ct = float(np.mean([e["completion_time"] for e in evs]))
         sr = float(np.mean([e["success_rate"] for e in evs]))
-        lines.append(f"| {task} | {setting} | {len(evs)} | {mse:.3f} | {ct:.2f} | "
+        lines.append(f"| {task} | {setting} | {len(evs)} | {mse:.3f} | {median:.3f} | {ct:.2f} | "
                      f"{100 * sr:.1f} % |")
-        table.append([task, setting, len(evs), mse, ct, sr])
+        table.append([task, setting, len(evs), mse, median, ct, sr])
     return "\n".join(lines) + "\n", table
 
 

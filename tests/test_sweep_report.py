@@ -54,6 +54,7 @@ def test_mse_is_zero_for_a_policy_against_its_own_demos(tmp_path, cli):
     assert result.exit_code == 0, result.output
     doc = json.loads(out.read_text())
     assert doc["mse_cm2"] < 1e-6 and doc["episodes"] == 4  # float32 rounding of batched matmuls
+    assert doc["mse_cm2_median"] < 1e-6
     assert doc["completion_time"] == doc["demo_completion_time"]
     result = cli("eval", "builtin:expert-push", "--mse", "--episodes", "4")
     assert result.exit_code == 2 and "--demos" in result.output
