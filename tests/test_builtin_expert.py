@@ -34,12 +34,16 @@ def test_shipped_checkpoints_are_self_describing(name):
     assert set(meta["normalizers"]) == {"obs", "goal"}
 
 
-def test_builtin_dgail_push_policy_loads_and_pushes(cli, tmp_path):
+@pytest.mark.parametrize("name, floor", [("dgail-push", 0.85),  # 97.6 % on 1000 held-out
+                                         ("dgail-pick-and-place", 0.85)])  # 95.2 %
+def test_builtin_dgail_policies_load_and_do_the_task(cli, tmp_path, name, floor):
     out = tmp_path / "eval.json"
-    result = cli("eval", "--policy", "builtin:dgail-push", "--episodes", "20", "--json", out)
+    result = cli("eval", "--policy", f"builtin:{name}", "--episodes", "20", "--json", out)
     assert result.exit_code == 0, result.output
     doc = json.loads(out.read_text())
-    assert doc["success_rate"] >= 0.75  # 88.9 % on 1000 held-out episodes when shipped
-    _, meta = read_checkpoint(builtin_policy("dgail-push"))
-    assert meta["method"] == "dgail" and meta["measured"]["heldout"]["episodes"] == 1000
+    assert doc["success_rate"] >= floor
+    _, meta = read_checkpoint(builtin_policy(name))
+    assert meta["method"] == "dgail" and meta["task"] == name.removeprefix("dgail-")
+    assert meta["measured"]["heldout"]["episodes"] == 1000
     assert meta["config"]["bc_weight"] == 100.0 and meta["config"]["im_rows"] == "demos"
+    assert meta["config"]["pretrain_steps"] == 10000
