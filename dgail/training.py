@@ -142,14 +142,15 @@ class Trainer:
         loop = self.loop
         self.run.truncate_metrics(self.epoch)
         self.run.tensorboard(purge_step=self.epoch)
-        self.venv = VecEnv(loop.task, loop.n_envs, workers=loop.workers)
-        pre_metrics: dict[str, float] = {}
-        if self.epoch == 0:
-            start = time.perf_counter()
-            pre_metrics = self.pretrain(callbacks)
-            self.wall_time += time.perf_counter() - start
-        callbacks.on_start(self.epoch, loop.epochs)
+        self.venv = None
         try:
+            pre_metrics: dict[str, float] = {}
+            if self.epoch == 0:  # before the envs start: pretraining needs none
+                start = time.perf_counter()
+                pre_metrics = self.pretrain(callbacks)
+                self.wall_time += time.perf_counter() - start
+            self.venv = VecEnv(loop.task, loop.n_envs, workers=loop.workers)
+            callbacks.on_start(self.epoch, loop.epochs)
             while self.epoch < loop.epochs:
                 start = time.perf_counter()
                 cycle_metrics = []
@@ -180,7 +181,8 @@ class Trainer:
                 self._persist(success)
                 callbacks.on_epoch(row)
         finally:
-            self.venv.close()
+            if self.venv is not None:
+                self.venv.close()
             self.run.close()
         return self.run.metrics()
 
