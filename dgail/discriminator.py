@@ -14,7 +14,7 @@ import torch.nn.functional as F
 
 from dgail.envs import TaskSpec
 from dgail.errors import DgailError
-from dgail.nets import HIDDEN, Discriminator as DiscriminatorNet
+from dgail.nets import HIDDEN, Discriminator as DiscriminatorNet, frozen
 
 REWARD_FORMS = ("d", "-log(1-d)", "logit")
 
@@ -90,5 +90,7 @@ class Discriminator:
         return logit
 
     def neg_log_d(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        """-log D(x, a) per row, differentiable w.r.t. the action (the IM loss of eq. 16)."""
-        return F.softplus(-self.net(x, action).float())
+        """-log D(x, a) per row, differentiable w.r.t. the action (the IM loss of eq. 16); D's
+        own weights get no gradient from it."""
+        with frozen(self.net):
+            return F.softplus(-self.net(x, action).float())

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import torch
 from torch import nn
 
@@ -24,6 +26,20 @@ def run_mlp(net: nn.Sequential, x: torch.Tensor) -> torch.Tensor:
         x = layer(x)
     with torch.autocast(x.device.type, enabled=False):
         return net[-1](x.float())
+
+
+@contextlib.contextmanager
+def frozen(net: nn.Module):
+    """Gradients flow through `net` to its inputs but not into its weights (e.g. the critic in
+    the actor's loss: those weight gradients would only be thrown away, and cost a GEMM each)."""
+    params = [p for p in net.parameters() if p.requires_grad]
+    for p in params:
+        p.requires_grad_(False)
+    try:
+        yield net
+    finally:
+        for p in params:
+            p.requires_grad_(True)
 
 
 ACTOR_OUTPUTS = ("tanh", "clip")

@@ -19,7 +19,7 @@ import torch.nn.functional as F
 
 from dgail.envs import TaskSpec, flatten_input
 from dgail.errors import DgailError
-from dgail.nets import HIDDEN, Actor, Critic
+from dgail.nets import HIDDEN, Actor, Critic, frozen
 from dgail.normalizer import Normalizer
 
 Batch = dict[str, torch.Tensor]
@@ -240,7 +240,7 @@ class DDPG:
         pi = pi_all if actor_rows is None else pi_all[actor_rows]
         metrics = {"loss/critic": critic_loss.item(), "q/mean": q.detach().mean().item(),
                    "reward/mean": reward.mean().item()}
-        with self.autocast():
+        with self.autocast(), frozen(self.critic):
             q_pi = self.critic(actor_batch["x"], pi)
             actor_loss = -q_weight * q_pi.mean()
             for term in actor_terms:

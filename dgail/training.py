@@ -150,6 +150,10 @@ class Trainer:
                 pre_metrics = self.pretrain(callbacks)
                 self.wall_time += time.perf_counter() - start
             self.venv = VecEnv(loop.task, loop.n_envs, workers=loop.workers)
+            if pre_metrics:  # where pretraining left the policy: epoch 0's monitor tasks
+                start = time.perf_counter()
+                pre_metrics["pretrain/success_rate"] = self.evaluate()["eval/success_rate"]
+                self.wall_time += time.perf_counter() - start
             callbacks.on_start(self.epoch, loop.epochs)
             while self.epoch < loop.epochs:
                 start = time.perf_counter()

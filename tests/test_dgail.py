@@ -204,3 +204,39 @@ def test_bc_pretraining_fits_the_demo_actions_before_epoch_0(tmp_path, demo_file
     rows = metrics_rows(tmp_path / "loop")
     assert len(calls) == 20
     assert float(rows[0]["pretrain/steps"]) == 20 and rows[1].get("pretrain/steps", "") == ""
+    # the pretrained policy is evaluated on epoch 0's monitor tasks before any exploration
+    assert 0.0 <= float(rows[0]["pretrain/success_rate"]) <= 1.0
+
+
+def test_critic_and_discriminator_are_frozen_in_the_actor_step(tmp_path, demo_file, monkeypatch):
+    # freezing only skips weight gradients that were thrown away: the update is unchanged, and
+    # after it neither the critic nor D holds gradients from the actor's loss
+    import contextlib
+
+    import dgail.discriminator
+    import dgail.offpolicy
+
+    def run(name):
+        trainer = make_trainer(tmp_path, demo_file, name=name, bc_weight=10.0)
+        trainer.replay.store({k: v[:2] for k, v in read_demos(demo_file).episode_arrays().items()})
+        rng = np.random.default_rng(0)
+        gen = trainer.agent.to_batch(trainer.replay.sample(16, rng))
+        demo = trainer.agent.to_batch(trainer.demo_buffer.sample(16, rng))
+        batch = {k: torch.cat([gen[k], demo[k]]) for k in ("x", "x_next", "action")}
+        batch["is_demo"] = torch.cat([torch.zeros(16), torch.ones(16)])
+        trainer.agent.update(batch, reward_fn=trainer._reward, actor_terms=trainer.actor_terms)
+        return trainer
+
+    frozen = run("frozen")
+    for module in (dgail.offpolicy, dgail.discriminator):
+        monkeypatch.setattr(module, "frozen", lambda net: contextlib.nullcontext(net))
+    plain = run("plain")
+    for name in ("actor", "critic"):
+        for p, q in zip(getattr(frozen.agent, name).parameters(), getattr(plain.agent, name).parameters()):
+            assert torch.equal(p, q)
+    # the critic's gradients are those of its own loss only; D got none from the IM loss
+    assert all(p.requires_grad for p in frozen.agent.critic.parameters())
+    assert all(p.grad is None for p in frozen.disc.net.parameters())
+    assert any(p.grad is not None for p in plain.disc.net.parameters())
+    assert not all(torch.equal(p.grad, q.grad) for p, q in
+                   zip(frozen.agent.critic.parameters(), plain.agent.critic.parameters()))
