@@ -6,7 +6,9 @@
 2. rollout collection steps/s: VecEnv (16 envs, 2 worker processes) with the DDPG actor + noise;
 3. DDPG update time at batch 256 and 1024;
 4. expert-training throughput (env steps/s) against Stable-Baselines3 DDPG + HerReplayBuffer at
-   equal work: batch 256, 3x256 networks, one update per env step, HER future k=4.
+   equal work: batch 256, 3x256 networks, one update per env step, HER future k=4;
+5. the ceiling at that work: the update's matrix products alone (same shapes, preallocated) plus
+   env stepping at the measured collection rate, as a multiple of SB3's throughput.
 """
 
 from __future__ import annotations
@@ -63,6 +65,45 @@ def update_ms(batch: int, reps: int = 50, matmul_dtype: str = "float32") -> floa
     for _ in range(reps):
         agent.update(agent.to_batch(sample))
     return (time.perf_counter() - start) / reps * 1e3
+
+
+def update_gemms(spec, hidden=(256, 256, 256), batch: int = 256) -> list[tuple[int, int, int]]:
+    """(m, k, n) of every matrix product in one DDPG update of our core: target actor and
+    critic forward; critic forward + backward (weight and input gradients); actor forward,
+    critic forward on mu(s) and backward to its input only (the critic is frozen there), actor
+    backward. SB3 additionally computes the critic's weight gradients in the actor step."""
+    def layers(d_in, d_out):
+        dims = [d_in, *hidden, d_out]
+        return list(zip(dims[:-1], dims[1:]))
+
+    actor = layers(spec.input_dim, spec.action_dim)
+    critic = layers(spec.input_dim + spec.action_dim, 1)
+    fwd = lambda net: [(batch, i, o) for i, o in net]
+    wgrad = lambda net: [(i, batch, o) for i, o in net]
+    igrad = lambda net: [(batch, o, i) for i, o in net[1:]] + [(batch, net[0][1], net[0][0])]
+    return (fwd(actor) + fwd(critic)                                   # targets
+            + fwd(critic) + wgrad(critic) + igrad(critic)[:-1]          # critic step
+            + fwd(actor) + fwd(critic) + igrad(critic)                  # actor step through Q
+            + wgrad(actor) + igrad(actor)[:-1])
+
+
+def gemm_floor_ms(shapes, dtype=torch.float32, reps: int = 200) -> float:
+    """Time of the update's matrix products alone, on preallocated tensors of the same shapes:
+    a floor for any implementation of the same update on this CPU (no elementwise ops, no
+    optimiser, no Python)."""
+    gen = torch.Generator().manual_seed(0)
+    ops = [(torch.randn(m, k, generator=gen).to(dtype), torch.randn(k, n, generator=gen).to(dtype))
+           for m, k, n in shapes]
+    for a, b in ops:
+        torch.mm(a, b)
+    best = float("inf")
+    for _ in range(5):
+        start = time.perf_counter()
+        for _ in range(reps // 5):
+            for a, b in ops:
+                torch.mm(a, b)
+        best = min(best, (time.perf_counter() - start) / (reps // 5))
+    return best * 1e3
 
 
 def ours_throughput(cycles: int, n_envs: int = 16, matmul_dtype: str = "float32") -> float:
@@ -127,6 +168,15 @@ def main() -> None:
         if fast != "float32":
             line += f", {update_ms(batch, matmul_dtype=fast):.2f} ms ({fast} autocast)"
         print(line)
+    shapes = update_gemms(task_spec("push"))
+    gflop = sum(2 * m * k * n for m, k, n in shapes) / 1e9
+    floor = gemm_floor_ms(shapes)
+    line = (f"GEMMs of one update, batch 256:        {floor:8.2f} ms float32 "
+            f"({len(shapes)} products, {gflop:.2f} GFLOP = {gflop / floor * 1e3:.0f} GFLOP/s)")
+    floor_fast = gemm_floor_ms(shapes, torch.bfloat16) if fast != "float32" else floor
+    if fast != "float32":
+        line += f", {floor_fast:.2f} ms {fast}"
+    print(line)
     ours = ours_throughput(args.cycles)
     print(f"dgail DDPG+HER, 1 update/step, b=256:  {ours:8.1f} env steps/s (float32)")
     ours_fast = ours_throughput(args.cycles, matmul_dtype=fast) if fast != "float32" else ours
@@ -141,6 +191,11 @@ def main() -> None:
     print(f"ratio dgail / SB3 at equal work:       {ours / sb3:8.2f}x  float32 (target >= 3x)")
     if fast != "float32":
         print(f"ratio dgail / SB3 at equal work:       {ours_fast / sb3:8.2f}x  {fast} autocast")
+    # the most any implementation could reach at this work: env steps at the collection rate
+    # measured above plus the update's matrix products and nothing else
+    for name, f in (("float32", floor), (fast, floor_fast))[: 1 + (fast != "float32")]:
+        bound = (1.0 / sb3) / (1.0 / coll + f / 1e3)
+        print(f"ceiling (env + GEMMs only) / SB3:      {bound:8.2f}x  {name}")
 
 
 if __name__ == "__main__":

@@ -14,7 +14,7 @@ import torch.nn.functional as F
 
 from dgail.envs import TaskSpec
 from dgail.errors import DgailError
-from dgail.nets import HIDDEN, Discriminator as DiscriminatorNet, frozen
+from dgail.nets import HIDDEN, Discriminator as DiscriminatorNet, adam, frozen
 
 REWARD_FORMS = ("d", "-log(1-d)", "logit")
 
@@ -52,7 +52,7 @@ class Discriminator:
             torch.manual_seed(seed + 7919)
             self.net = DiscriminatorNet(spec.input_dim, spec.action_dim, spec.max_action,
                                         config.hidden).to(device)
-        self.opt = torch.optim.Adam(self.net.parameters(), config.lr, betas=config.adam_betas)
+        self.opt = adam(self.net, config.lr, config.adam_betas)
 
     def logits(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         return self.net(x, action)

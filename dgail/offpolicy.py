@@ -19,7 +19,7 @@ import torch.nn.functional as F
 
 from dgail.envs import TaskSpec, flatten_input
 from dgail.errors import DgailError
-from dgail.nets import HIDDEN, Actor, Critic, frozen
+from dgail.nets import HIDDEN, Actor, Critic, adam, frozen
 from dgail.normalizer import Normalizer
 
 Batch = dict[str, torch.Tensor]
@@ -155,10 +155,8 @@ class DDPG:
         self.critic.to(self.device)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), config.lr_actor,
-                                          betas=config.adam_betas)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), config.lr_critic,
-                                           betas=config.adam_betas)
+        self.actor_opt = adam(self.actor, config.lr_actor, config.adam_betas)
+        self.critic_opt = adam(self.critic, config.lr_critic, config.adam_betas)
         self.obs_norm = Normalizer(spec.obs_dim, config.norm_eps, config.norm_clip)
         self.goal_norm = Normalizer(spec.goal_dim, config.norm_eps, config.norm_clip)
 
