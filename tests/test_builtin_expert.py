@@ -8,7 +8,7 @@ from dgail.checkpoints import builtin_policy, read_checkpoint
 from dgail.errors import DgailError
 
 
-@pytest.mark.parametrize("task, floor", [("push", 0.90),  # 98.3 % on 1000 held-out when shipped
+@pytest.mark.parametrize("task, floor", [("push", 0.95),  # 99.7 % on 1000 held-out when shipped
                                          ("pick-and-place", 0.85)])  # 96.4 %
 def test_builtin_expert_succeeds(cli, tmp_path, task, floor):
     out = tmp_path / "eval.json"
