@@ -134,9 +134,12 @@ def evaluate(
                                                  "against --demos (paper 4.3.2)."),
     n_envs: int = typer.Option(20, "--n-envs"),
     workers: int = typer.Option(2),
+    checkpoint: Optional[str] = typer.Option(
+        None, "--checkpoint", help="Of a run directory: best (by monitor success; the default) "
+                                   "or last (where training ended)."),
     json_out: Optional[Path] = typer.Option(
         None, "--json", help="Write the result as JSON (with --mse on a run directory, default: "
-                             "RUN/eval/mse-<demos>-n<episodes>.json)."),
+                             "RUN/eval/mse-<demos>-n<episodes>[-last].json)."),
 ):
     """Success rate of a trained policy on held-out tasks; with --mse, imitation quality."""
     from cli.expert_cmds import print_eval_table
@@ -146,6 +149,16 @@ def evaluate(
     if policy is None:
         raise DgailError("which policy? give a run directory, a checkpoint or builtin:NAME "
                          "(e.g. dgail eval --policy builtin:dgail-push)")
+    run_dir = Path(policy) if Path(policy).is_dir() else None
+    if checkpoint is not None:
+        if checkpoint not in ("best", "last"):
+            raise DgailError(f"--checkpoint must be best or last, not {checkpoint!r}")
+        if run_dir is None:
+            raise DgailError(f"--checkpoint selects a run directory's checkpoint; {policy} is "
+                             "not a directory")
+        policy = str(run_dir / "checkpoints" / f"{checkpoint}.safetensors")
+        if not Path(policy).is_file():
+            raise DgailError(f"{policy}: no such checkpoint")
     if not mse:
         if demos is not None:
             raise DgailError("--demos is used with --mse (trajectory comparison)")
@@ -164,8 +177,9 @@ def evaluate(
     data = load_demos(demos, task=env)
     result = imitation_metrics(policy, data, episodes, n_envs=n_envs, workers=workers)
     print_imitation_table(result)
-    if json_out is None and Path(policy).is_dir():
-        json_out = Path(policy) / "eval" / f"mse-{Path(demos).stem}-n{result['episodes']}.json"
+    if json_out is None and run_dir is not None:
+        suffix = "-last" if checkpoint == "last" else ""
+        json_out = run_dir / "eval" / f"mse-{Path(demos).stem}-n{result['episodes']}{suffix}.json"
     write_json_out(result, json_out)
 
 

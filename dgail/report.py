@@ -237,24 +237,29 @@ def read_imitation_evals(run: Path) -> list[dict]:
     return [json.loads(p.read_text()) for p in sorted((run / "eval").glob("mse-*.json"))]
 
 
+def checkpoint_name(ev: dict) -> str:
+    """'best' or 'last' for a run's checkpoint, else the policy file's name."""
+    return Path(ev["policy"]).stem
+
+
 def imitation_table(rows: list[tuple[RunInfo, dict]]) -> tuple[str, list[list]]:
     """Tables 1-2: per task and setting, MSE (cm^2), completion time and success, mean over
     the runs (seeds) evaluated."""
-    groups: dict[tuple[str, str], list[dict]] = {}
+    groups: dict[tuple[str, str, str], list[dict]] = {}
     for info, ev in rows:
-        groups.setdefault((info.task, info.setting), []).append(ev)
-    lines = ["| task | setting | runs | trajectory MSE (cm²) | median task MSE (cm²) | "
-             "completion time (steps) | success |", "|---|---|---|---|---|---|---|"]
-    table = [["task", "setting", "runs", "mse_cm2", "mse_cm2_median", "completion_time",
-              "success_rate"]]
-    for (task, setting), evs in sorted(groups.items()):
+        groups.setdefault((info.task, info.setting, checkpoint_name(ev)), []).append(ev)
+    lines = ["| task | setting | checkpoint | runs | trajectory MSE (cm²) | median task MSE (cm²) | "
+             "completion time (steps) | success |", "|---|---|---|---|---|---|---|---|"]
+    table = [["task", "setting", "checkpoint", "runs", "mse_cm2", "mse_cm2_median",
+              "completion_time", "success_rate"]]
+    for (task, setting, ckpt), evs in sorted(groups.items()):
         mse = float(np.mean([e["mse_cm2"] for e in evs]))
         median = float(np.mean([e.get("mse_cm2_median", np.nan) for e in evs]))
         ct = float(np.mean([e["completion_time"] for e in evs]))
         sr = float(np.mean([e["success_rate"] for e in evs]))
-        lines.append(f"| {task} | {setting} | {len(evs)} | {mse:.3f} | {median:.3f} | {ct:.2f} | "
-                     f"{100 * sr:.1f} % |")
-        table.append([task, setting, len(evs), mse, median, ct, sr])
+        lines.append(f"| {task} | {setting} | {ckpt} | {len(evs)} | {mse:.3f} | {median:.3f} | "
+                     f"{ct:.2f} | {100 * sr:.1f} % |")
+        table.append([task, setting, ckpt, len(evs), mse, median, ct, sr])
     return "\n".join(lines) + "\n", table
 
 

@@ -84,6 +84,12 @@ def test_sweep_runs_locally_and_on_ray_skips_done_jobs_and_report_writes_everyth
         assert cli("eval", run, "--demos", demo_file, "--mse", "--episodes", "3",
                    "--workers", "0").exit_code == 0
         assert list((run / "eval").glob("mse-*.json"))
+    # the last checkpoint's imitation is kept apart from the best one's
+    result = cli("eval", runs[0], "--checkpoint", "last", "--demos", demo_file, "--mse",
+                 "--episodes", "3", "--workers", "0")
+    assert result.exit_code == 0, result.output
+    assert len(list((runs[0] / "eval").glob("mse-*-n3*.json"))) == 2
+    assert cli("eval", runs[0], "--checkpoint", "newest").exit_code == 2
     out = tmp_path / "report"
     result = cli("report", root, "--out", out)
     assert result.exit_code == 0, result.output
@@ -91,5 +97,6 @@ def test_sweep_runs_locally_and_on_ray_skips_done_jobs_and_report_writes_everyth
                  "fig5_trajectories_push.png"):
         assert (out / name).read_bytes()[:4] == b"\x89PNG", name
     table = (out / "imitation.md").read_text()
-    assert "| push | dgail z2=20 z3=1 | 2 |" in table
+    assert "| push | dgail z2=20 z3=1 | best | 2 |" in table
+    assert "| push | dgail z2=20 z3=1 | last | 1 |" in table
     assert len((out / "curves.csv").read_text().splitlines()) == 1 + 2 * 2
