@@ -93,7 +93,7 @@ def _offpolicy_loop(**kw) -> LoopConfig:
 
 # `dgail train` defaults for dgail, chosen by measurement (docs/RESULTS.md, section 4); the
 # dataclass defaults stay those of earlier runs so their config.json files resume faithfully.
-DGAIL_TRAIN_DEFAULTS = {"bc_weight": 100.0, "im_rows": "demos", "target_updates": "episode",
+DGAIL_TRAIN_DEFAULTS = {"bc_weight": 1000.0, "im_rows": "demos", "target_updates": "episode",
                         "pretrain_steps": 10_000}
 
 

@@ -34,9 +34,10 @@ def test_shipped_checkpoints_are_self_describing(name):
     assert set(meta["normalizers"]) == {"obs", "goal"}
 
 
-@pytest.mark.parametrize("name, floor", [("dgail-push", 0.85),  # 97.6 % on 1000 held-out
-                                         ("dgail-pick-and-place", 0.85)])  # 95.2 %
-def test_builtin_dgail_policies_load_and_do_the_task(cli, tmp_path, name, floor):
+@pytest.mark.parametrize("name, floor, bc_weight", [
+    ("dgail-push", 0.90, 1000.0),  # 97.9 % on 1000 held-out
+    ("dgail-pick-and-place", 0.85, 100.0)])  # 95.2 %
+def test_builtin_dgail_policies_load_and_do_the_task(cli, tmp_path, name, floor, bc_weight):
     out = tmp_path / "eval.json"
     result = cli("eval", "--policy", f"builtin:{name}", "--episodes", "20", "--json", out)
     assert result.exit_code == 0, result.output
@@ -45,5 +46,5 @@ def test_builtin_dgail_policies_load_and_do_the_task(cli, tmp_path, name, floor)
     _, meta = read_checkpoint(builtin_policy(name))
     assert meta["method"] == "dgail" and meta["task"] == name.removeprefix("dgail-")
     assert meta["measured"]["heldout"]["episodes"] == 1000
-    assert meta["config"]["bc_weight"] == 100.0 and meta["config"]["im_rows"] == "demos"
+    assert meta["config"]["bc_weight"] == bc_weight and meta["config"]["im_rows"] == "demos"
     assert meta["config"]["pretrain_steps"] == 10000
