@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import csv
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -294,7 +294,10 @@ def build_report(paths: list[str | Path], out: str | Path, beta: float = 0.9) ->
             written.append(plot_trajectories(best, out / f"fig5_trajectories_{task}.png",
                                              f"{task}: end-effector paths, expert (dashed) vs "
                                              f"policy (solid), goal *"))
-    all_curves = [curves[i.path] for i in infos if i.path in curves]
+    ordered = sorted((i for i in infos if i.path in curves), key=lambda i: (i.task, i.setting, i.seed))
+    several_tasks = len({i.task for i in ordered}) > 1
+    all_curves = [replace(curves[i.path], label=f"{i.task}: {curves[i.path].label}")
+                  if several_tasks else curves[i.path] for i in ordered]
     (out / "milestones.md").write_text(milestone_table(all_curves))
     write_csv(all_curves, out / "curves.csv")
     written += [out / "milestones.md", out / "curves.csv"]

@@ -36,7 +36,7 @@ def test_shipped_checkpoints_are_self_describing(name):
 
 @pytest.mark.parametrize("name, floor, bc_weight", [
     ("dgail-push", 0.90, 1000.0),  # 97.9 % on 1000 held-out
-    ("dgail-pick-and-place", 0.85, 100.0)])  # 95.2 %
+    ("dgail-pick-and-place", 0.90, 1000.0)])  # 97.0 %
 def test_builtin_dgail_policies_load_and_do_the_task(cli, tmp_path, name, floor, bc_weight):
     out = tmp_path / "eval.json"
     result = cli("eval", "--policy", f"builtin:{name}", "--episodes", "20", "--json", out)
