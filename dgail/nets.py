@@ -43,9 +43,9 @@ def frozen(net: nn.Module):
 
 
 def adam(net: torch.nn.Module, lr: float, betas: tuple[float, float]) -> torch.optim.Adam:
-    """Adam with the fused CPU kernel (one kernel per parameter instead of ~8 small ops: ~15 %
-    of a batch-256 update, bench/bench_core.py). A checkpoint's saved param groups keep the
-    implementation it was trained with on resume."""
+    """Adam with the fused CPU kernel (one kernel per parameter instead of ~8 small ops; about
+    15 % of a batch-256 DDPG update, bench/bench_optimizer.py). A checkpoint's saved param
+    groups keep the implementation it was trained with on resume."""
     return torch.optim.Adam(net.parameters(), lr, betas=tuple(betas), fused=True)
 
 

@@ -248,8 +248,9 @@ def imitation_table(rows: list[tuple[RunInfo, dict]]) -> tuple[str, list[list]]:
     groups: dict[tuple[str, str, str], list[dict]] = {}
     for info, ev in rows:
         groups.setdefault((info.task, info.setting, checkpoint_name(ev)), []).append(ev)
-    lines = ["| task | setting | checkpoint | runs | trajectory MSE (cm²) | median task MSE (cm²) | "
-             "completion time (steps) | success |", "|---|---|---|---|---|---|---|---|"]
+    lines = ["| task | setting | checkpoint | runs | trajectory MSE (cm²) | "
+             "median task MSE (cm²) | completion time (steps) | success |",
+             "|---|---|---|---|---|---|---|---|"]
     table = [["task", "setting", "checkpoint", "runs", "mse_cm2", "mse_cm2_median",
               "completion_time", "success_rate"]]
     for (task, setting, ckpt), evs in sorted(groups.items()):
@@ -294,7 +295,8 @@ def build_report(paths: list[str | Path], out: str | Path, beta: float = 0.9) ->
             written.append(plot_trajectories(best, out / f"fig5_trajectories_{task}.png",
                                              f"{task}: end-effector paths, expert (dashed) vs "
                                              f"policy (solid), goal *"))
-    ordered = sorted((i for i in infos if i.path in curves), key=lambda i: (i.task, i.setting, i.seed))
+    ordered = sorted((i for i in infos if i.path in curves),
+                     key=lambda i: (i.task, i.setting, i.seed))
     several_tasks = len({i.task for i in ordered}) > 1
     all_curves = [replace(curves[i.path], label=f"{i.task}: {curves[i.path].label}")
                   if several_tasks else curves[i.path] for i in ordered]

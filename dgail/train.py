@@ -91,7 +91,7 @@ def _offpolicy_loop(**kw) -> LoopConfig:
         TRAIN_LOOP.ddpg, adam_betas=(0.9, 0.99)), **kw)
 
 
-# `dgail train` defaults for dgail, chosen by measurement (docs/RESULTS.md, section 4); the
+# `dgail train` defaults for dgail, chosen by measurement (docs/RESULTS.md, sections 4, 6, 7); the
 # dataclass defaults stay those of earlier runs so their config.json files resume faithfully.
 DGAIL_TRAIN_DEFAULTS = {"bc_weight": 1000.0, "im_rows": "demos", "target_updates": "episode",
                         "pretrain_steps": 10_000}
