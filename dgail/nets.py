@@ -44,7 +44,7 @@ def frozen(net: nn.Module):
 
 def adam(net: torch.nn.Module, lr: float, betas: tuple[float, float]) -> torch.optim.Adam:
     """Adam with the fused CPU kernel (one kernel per parameter instead of ~8 small ops; about
-    15 % of a batch-256 DDPG update, bench/bench_optimizer.py). A checkpoint's saved param
+    7-20 % of a batch-256 DDPG update, bench/bench_optimizer.py). A checkpoint's saved param
     groups keep the implementation it was trained with on resume."""
     return torch.optim.Adam(net.parameters(), lr, betas=tuple(betas), fused=True)
 
