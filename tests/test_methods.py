@@ -46,8 +46,9 @@ def test_each_method_runs_two_epochs_through_the_cli_and_evaluates(method, tmp_p
         assert key in metrics[0]
     assert int(metrics[1]["episodes"]) == 2 * int(metrics[0]["episodes"]) > 0
     assert RunDir.open(run).config()["method"] == method
-    result = cli("eval", run, "--episodes", "2", "--workers", "0")
-    assert result.exit_code == 0 and "success rate" in result.output
+    for which in ([], ["--checkpoint", "last"]):  # every method's last checkpoint has an actor
+        result = cli("eval", run, *which, "--episodes", "2", "--workers", "0")
+        assert result.exit_code == 0 and "success rate" in result.output, result.output
     policy = tmp_path / "policy.safetensors"
     assert cli("export", run, policy, "--episodes", "2").exit_code == 0
     result = cli("export", run, policy, "--episodes", "2")

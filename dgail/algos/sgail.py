@@ -240,7 +240,10 @@ class SGAIL(Trainer):
         return {**logged, **{f"train/{k}": v for k, v in self._disc_metrics.items()}}
 
     def extra_state(self):
-        return {"discriminator": self.disc.net}, {"discriminator": self.disc.opt}, {}
+        # the deterministic actor too, so the last checkpoint is a policy `dgail eval` can load
+        # (it is derived from the PPO policy: nothing restores it)
+        return ({"discriminator": self.disc.net, "actor": self.agent.actor},
+                {"discriminator": self.disc.opt}, {})
 
     def restore_extra(self, tensors, doc):
         from dgail.checkpoints import load_module, load_optimizer
