@@ -77,7 +77,7 @@ def plot_success(curves: list[Curve], out: str | Path, title: str = "", x: str =
             fontsize=7, va="bottom", color="dimgrey")
     ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
-    ax.legend(loc="lower right", fontsize=8)
+    ax.legend(loc="best", fontsize=8)
     if title:
         ax.set_title(title)
     fig.tight_layout()
@@ -186,7 +186,7 @@ def _finish(ax, fig, out: Path, title: str, note: str):
     ax.set_ylabel("success rate")
     ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
-    ax.legend(loc="lower right", fontsize=8)
+    ax.legend(loc="best", fontsize=8)
     ax.text(0.01, 0.02, note, transform=ax.transAxes, fontsize=7, va="bottom", color="dimgrey")
     ax.set_title(title)
     fig.tight_layout()
