@@ -52,13 +52,18 @@ def rollout_rate(n_envs: int = 16, workers: int = 2, rollouts: int = 4) -> float
         return rollouts * n_envs * 50 / (time.perf_counter() - start)
 
 
-def update_ms(batch: int, reps: int = 50, matmul_dtype: str = "float32") -> float:
-    agent = DDPG(task_spec("push"), DDPGConfig(matmul_dtype=matmul_dtype))
+def random_sample(batch: int) -> dict[str, np.ndarray]:
+    """A push-shaped replay sample of random numbers (for timing updates)."""
     rng = np.random.default_rng(0)
     sample = {"obs": rng.normal(size=(batch, 25)), "obs_next": rng.normal(size=(batch, 25)),
               "goal": rng.normal(size=(batch, 3)), "action": rng.uniform(-1, 1, (batch, 4)),
               "reward": -np.ones(batch)}
-    sample = {k: v.astype(np.float32) for k, v in sample.items()}
+    return {k: v.astype(np.float32) for k, v in sample.items()}
+
+
+def update_ms(batch: int, reps: int = 50, matmul_dtype: str = "float32") -> float:
+    agent = DDPG(task_spec("push"), DDPGConfig(matmul_dtype=matmul_dtype))
+    sample = random_sample(batch)
     for _ in range(5):
         agent.update(agent.to_batch(sample))
     start = time.perf_counter()

@@ -15,6 +15,7 @@ import time
 import numpy as np
 import torch
 
+from bench_core import random_sample  # bench/ is on sys.path when run as a script
 from dgail.envs import task_spec
 from dgail.offpolicy import DDPG
 
@@ -34,14 +35,9 @@ def main() -> None:
     parser.add_argument("--reps", type=int, default=30)
     args = parser.parse_args()
     torch.set_num_threads(2)
-    rng = np.random.default_rng(0)
     b = args.batch
-    sample = {"obs": rng.normal(size=(b, 25)), "obs_next": rng.normal(size=(b, 25)),
-              "goal": rng.normal(size=(b, 3)), "action": rng.uniform(-1, 1, (b, 4)),
-              "reward": -np.ones(b)}
-    sample = {k: v.astype(np.float32) for k, v in sample.items()}
     agents = {k: agent_with(k) for k in ("loop", "foreach", "fused")}
-    batch = agents["loop"].to_batch(sample)
+    batch = agents["loop"].to_batch(random_sample(b))
     for agent in agents.values():
         for _ in range(10):
             agent.update(batch)

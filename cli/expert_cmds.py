@@ -98,7 +98,7 @@ def export_policy(
 ):
     """Write a run's policy as a standalone file (loadable by `dgail eval`, and as an expert),
     its held-out success measured and recorded in it (how the builtin policies are made)."""
-    from dgail.checkpoints import PolicyCheckpoint, save_checkpoint
+    from dgail.checkpoints import PolicyCheckpoint, resolve_policy_path, save_checkpoint
     from dgail.errors import DgailError
     from dgail.evaluation import evaluate_checkpoint
     from dgail.runs import RunDir
@@ -106,9 +106,7 @@ def export_policy(
     run = RunDir.open(run_dir)
     if out.exists() and not force:
         raise DgailError(f"{out}: exists; pass --force to overwrite")
-    if checkpoint not in ("best", "last"):
-        raise DgailError(f"--checkpoint must be best or last, not {checkpoint!r}")
-    path = run.best_ckpt if checkpoint == "best" else run.last_ckpt
+    path = resolve_policy_path(run.path, checkpoint)
     policy = PolicyCheckpoint(path)
     result = evaluate_checkpoint(str(path), episodes, task=policy.spec.task)
     print_eval_table(result, f"{policy.meta.get('method', 'policy')} {policy.spec.task}")

@@ -151,14 +151,9 @@ def evaluate(
                          "(e.g. dgail eval --policy builtin:dgail-push)")
     run_dir = Path(policy) if Path(policy).is_dir() else None
     if checkpoint is not None:
-        if checkpoint not in ("best", "last"):
-            raise DgailError(f"--checkpoint must be best or last, not {checkpoint!r}")
-        if run_dir is None:
-            raise DgailError(f"--checkpoint selects a run directory's checkpoint; {policy} is "
-                             "not a directory")
-        policy = str(run_dir / "checkpoints" / f"{checkpoint}.safetensors")
-        if not Path(policy).is_file():
-            raise DgailError(f"{policy}: no such checkpoint")
+        from dgail.checkpoints import resolve_policy_path
+
+        policy = str(resolve_policy_path(policy, checkpoint))
     if not mse:
         if demos is not None:
             raise DgailError("--demos is used with --mse (trajectory comparison)")

@@ -129,18 +129,28 @@ def builtin_policy(name: str) -> Path:
     return path
 
 
-def resolve_policy_path(spec: str | Path) -> Path:
-    """'builtin:NAME', a checkpoint file, or a run directory (its best, else last, checkpoint)."""
+RUN_CHECKPOINTS = ("best", "last")
+
+
+def resolve_policy_path(spec: str | Path, checkpoint: str | None = None) -> Path:
+    """'builtin:NAME', a checkpoint file, or a run directory: its `checkpoint` ('best' by
+    monitor success, or 'last' where training ended), by default best, else last."""
+    if checkpoint is not None and checkpoint not in RUN_CHECKPOINTS:
+        raise DgailError(f"--checkpoint must be best or last, not {checkpoint!r}")
     text = str(spec)
-    if text.startswith("builtin:"):
-        return builtin_policy(text.split(":", 1)[1])
     path = Path(text)
     if path.is_dir():
-        for name in ("best.safetensors", "last.safetensors"):
-            if (path / "checkpoints" / name).is_file():
-                return path / "checkpoints" / name
-        raise DgailError(f"{path}: a directory without checkpoints/best.safetensors or "
-                         f"last.safetensors")
+        names = (checkpoint,) if checkpoint else RUN_CHECKPOINTS
+        for name in names:
+            if (path / "checkpoints" / f"{name}.safetensors").is_file():
+                return path / "checkpoints" / f"{name}.safetensors"
+        raise DgailError(f"{path}: a directory without "
+                         f"{' or '.join(f'checkpoints/{n}.safetensors' for n in names)}")
+    if checkpoint is not None:
+        raise DgailError(f"--checkpoint selects a run directory's checkpoint; {spec} is not "
+                         "a directory")
+    if text.startswith("builtin:"):
+        return builtin_policy(text.split(":", 1)[1])
     return path
 
 
