@@ -17,7 +17,9 @@ from cli.progress import epoch_progress, print_run_summary
 def expert_train(
     ctx: typer.Context,
     env: str = typer.Option("push", "--env", help="Task: push, pick-and-place, reach, slide."),
-    epochs: int = typer.Option(100, help="Epochs; one epoch = cycles x rollouts x n-envs episodes."),
+    epochs: Optional[int] = typer.Option(
+        None, help="Epochs; one epoch = cycles x rollouts x n-envs episodes. Default 100, or with "
+                   "--resume the run's own total (give more to extend it)."),
     cycles: int = typer.Option(10, help="Cycles per epoch (collect, then update)."),
     n_envs: int = typer.Option(16, "--n-envs", help="Parallel environments."),
     rollouts: int = typer.Option(1, help="Rollouts of n-envs episodes per cycle."),
@@ -41,17 +43,20 @@ def expert_train(
     from dgail.training import LoopConfig
 
     env_id(env)
+    saved = None
+    if resume is not None:
+        from dgail.runs import RunDir
+
+        saved = RunDir.open(resume).config()
+    if epochs is None:
+        epochs = saved["loop"]["epochs"] if saved else 100
     config = HERConfig(
         loop=LoopConfig(task=env, epochs=epochs, cycles_per_epoch=cycles, n_envs=n_envs,
                         workers=workers, test_episodes=test_episodes, seed=seed,
                         buffer_episodes=buffer_episodes,
                         ddpg=DDPGConfig(matmul_dtype=matmul_dtype)),
         rollouts_per_cycle=rollouts, updates_per_cycle=updates, batch_size=batch_size)
-    cycles_per_epoch = config.loop.cycles_per_epoch
-    if resume is not None:
-        from dgail.runs import RunDir
-
-        cycles_per_epoch = RunDir.open(resume).config()["loop"]["cycles_per_epoch"]
+    cycles_per_epoch = saved["loop"]["cycles_per_epoch"] if saved else config.loop.cycles_per_epoch
     with epoch_progress(console, cycles_per_epoch, f"expert {env}") as callbacks:
         run, rows = train_expert(config, out=out, run_dir=run_dir, resume=resume,
                                  callbacks=callbacks, command=invoked_command(ctx))

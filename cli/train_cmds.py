@@ -26,7 +26,9 @@ def train(
         None, help="Demonstrations (.h5 or LeRobot dir). Default: recorded once from the builtin "
                    "expert and cached."),
     env: Optional[str] = typer.Option(None, "--env", help="Task (default: the dataset's, or push)."),
-    epochs: int = typer.Option(50, help="Epochs of 100 episodes (n-envs x cycles)."),
+    epochs: Optional[int] = typer.Option(
+        None, help="Epochs of 100 episodes (n-envs x cycles); default 50, or with --resume the "
+                   "run's own total (give more to extend it)."),
     seed: int = typer.Option(0),
     zeta1: Optional[float] = _opt("Weight of -Q in the actor loss (dgail: 1)."),
     zeta2: Optional[float] = _opt("Weight of the IM loss -log D(s, mu(s)) (dgail: 20)."),
@@ -91,6 +93,8 @@ def train(
         if demos is None and saved.get("demos"):
             demos = Path(saved["demos"])
         env = saved["loop"]["task"]
+        if epochs is None:
+            options["epochs"] = saved["loop"]["epochs"]
     spec = get_method(method)
     if spec.needs_demos and demos is None:
         task = env or "push"
@@ -176,6 +180,35 @@ def evaluate(
         suffix = "-last" if checkpoint == "last" else ""
         json_out = run_dir / "eval" / f"mse-{Path(demos).stem}-n{result['episodes']}{suffix}.json"
     write_json_out(result, json_out)
+
+
+@app.command("fork")
+@user_errors
+def fork(
+    ctx: typer.Context,
+    source: Path = typer.Argument(..., help="Run directory to branch from (its last checkpoint)."),
+    dest: Path = typer.Argument(..., help="New run directory."),
+    epochs: Optional[int] = typer.Option(None, help="New total number of epochs."),
+    lr_actor: Optional[float] = typer.Option(None, "--lr-actor"),
+    lr_critic: Optional[float] = typer.Option(None, "--lr-critic"),
+    updates: Optional[int] = typer.Option(None, help="Updates per cycle."),
+    batch_size: Optional[int] = typer.Option(None, "--batch-size"),
+    noise: Optional[float] = typer.Option(None, help="Gaussian exploration noise."),
+    random_eps: Optional[float] = typer.Option(None, "--random-eps"),
+):
+    """Branch a run: copy its checkpoint, replay and metrics to DEST with some options changed
+    (e.g. a lower learning rate from here on), then continue it with `--resume DEST`."""
+    from dgail.training import fork as fork_run
+
+    run = fork_run(source, dest, command=invoked_command(ctx), epochs=epochs, lr_actor=lr_actor,
+                   lr_critic=lr_critic, updates=updates, batch_size=batch_size, noise=noise,
+                   random_eps=random_eps)
+    forked = run.config()["forked_from"]
+    changed = ", ".join(f"{k}={v}" for k, v in forked["changes"].items()) or "no changes"
+    train = "expert train" if str(forked.get("command") or "").startswith("dgail expert") \
+        else "train"
+    console.print(f"forked {source} at epoch {forked['epoch']} into {run.path} ({changed}); "
+                  f"continue it with: dgail {train} --resume {run.path}")
 
 
 def print_imitation_table(result: dict) -> None:

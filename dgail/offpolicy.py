@@ -283,5 +283,13 @@ class DDPG:
     def optimizers(self) -> dict[str, torch.optim.Optimizer]:
         return {"actor": self.actor_opt, "critic": self.critic_opt}
 
+    def apply_config_lr(self) -> None:
+        """Learning rates from the config (a restored optimiser state brings the saved ones;
+        a forked run may have changed them)."""
+        for opt, lr in ((self.actor_opt, self.config.lr_actor),
+                        (self.critic_opt, self.config.lr_critic)):
+            for group in opt.param_groups:
+                group["lr"] = lr
+
     def normalizers(self) -> dict[str, Normalizer]:
         return {"obs": self.obs_norm, "goal": self.goal_norm}

@@ -18,6 +18,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -36,6 +37,44 @@ def new_run_dir(root: str | Path, method: str, task: str, seed: int) -> Path:
         path = Path(root) / method / task / f"{stamp}-{n}-s{seed}"
         n += 1
     return path
+
+
+def fork_run(source: str | Path, dest: str | Path, changes: dict[str, Any], epoch: int,
+             command: str | None = None) -> "RunDir":
+    """Copy run `source` (last checkpoint, best policy, metrics, persisted replay) to `dest` with
+    config fields changed (`changes`: dotted path -> new value), to continue it differently.
+    The new config.json names the source, the epoch it was forked at (that of its last
+    checkpoint) and the changes; the source is left untouched. `dest` must not hold a run."""
+    src = RunDir.open(source)
+    dst = RunDir(dest)
+    if dst.path.exists() and any(dst.path.iterdir()):
+        raise DgailError(f"{dst.path}: exists and is not empty; choose a new directory")
+    config = src.config()
+    for dotted, value in changes.items():
+        node = config
+        *parents, leaf = dotted.split(".")
+        for key in parents:
+            node = node.get(key) if isinstance(node, dict) else None
+        if not isinstance(node, dict) or leaf not in node:
+            raise DgailError(f"{src.config_path}: has no field '{dotted}' to change")
+        node[leaf] = value
+    config["forked_from"] = {"run": str(src.path), "epoch": epoch,
+                             "changes": dict(changes), "command": config.get("command")}
+    config["command"] = command or " ".join(sys.argv)
+    tmp = dst.path.with_name(dst.path.name + ".forking")
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir(parents=True)
+    shutil.copytree(src.ckpt_dir, tmp / "checkpoints")
+    if src.replay_dir.is_dir():
+        shutil.copytree(src.replay_dir, tmp / "replay")
+    if src.metrics_path.is_file():
+        shutil.copy2(src.metrics_path, tmp / "metrics.csv")
+    write_json(tmp / "config.json", config)
+    if dst.path.exists():
+        dst.path.rmdir()
+    os.replace(tmp, dst.path)
+    return dst
 
 
 def write_json(path: Path, doc: Any) -> None:

@@ -24,7 +24,7 @@ from dgail.errors import DgailError
 from dgail.evaluation import ewma, success_stats
 from dgail.offpolicy import DDPG, DDPGConfig
 from dgail.replay import EpisodeReplay, demo_replay
-from dgail.runs import RunDir, new_run_dir, restore_rng, rng_state
+from dgail.runs import RunDir, fork_run, new_run_dir, restore_rng, rng_state
 
 
 @dataclass(frozen=True)
@@ -224,6 +224,8 @@ class Trainer:
             load_module(module, tensors, name, self.run.last_ckpt)
         for name, opt in self.agent.optimizers().items():
             load_optimizer(opt, tensors, doc, name)
+        if isinstance(self.agent, DDPG):
+            self.agent.apply_config_lr()
         for name, norm in self.agent.normalizers().items():
             norm.load_state_dict(doc["normalizers"][name])
         self.epoch, self.episodes = int(doc["epoch"]), int(doc["episodes"])
@@ -283,6 +285,37 @@ def launch(make_trainer: Callable[[Any, RunDir], Trainer], config, method: str,
         run = RunDir.create(path, {"method": method, **to_dict(config)}, command)
         trainer = make_trainer(config, run)
     return run, trainer.train(callbacks)
+
+
+FORKABLE = {
+    "epochs": "loop.epochs", "lr_actor": "loop.ddpg.lr_actor", "lr_critic": "loop.ddpg.lr_critic",
+    "updates": "updates_per_cycle", "batch_size": "batch_size", "noise": "noise_eps",
+    "random_eps": "random_eps",
+}
+"""Options a fork may change (option name -> config field): what the loop reads afresh every
+cycle. Anything else (the task, networks, seeds, buffer) is fixed for a run's life."""
+
+
+def fork(source: str | Path, dest: str | Path, command: str | None = None,
+         **options: Any) -> RunDir:
+    """A copy of run `source` in `dest` with some options changed (see FORKABLE), ready for
+    `--resume dest`; e.g. fork(run, new, lr_actor=1e-4, lr_critic=1e-4, epochs=500)."""
+    unknown = sorted(set(options) - set(FORKABLE))
+    if unknown:
+        raise DgailError(f"a fork cannot change {', '.join(unknown)}; it can change "
+                         f"{', '.join(FORKABLE)}")
+    changes = {FORKABLE[k]: v for k, v in options.items() if v is not None}
+    src = RunDir.open(source)
+    if not src.last_ckpt.is_file():
+        raise DgailError(f"{src.last_ckpt}: not found; a run can be forked after its first epoch")
+    epoch = int(read_checkpoint(src.last_ckpt)[1]["epoch"])
+    if options.get("epochs") is not None and options["epochs"] <= epoch:
+        raise DgailError(f"--epochs {options['epochs']}: the fork starts at epoch {epoch}; "
+                         f"give a larger total")
+    if src.config().get("method") == "sgail" and any(
+            k.startswith("loop.ddpg.lr") for k in changes):
+        raise DgailError(f"{source}: an sgail run's PPO generator has no DDPG learning rates")
+    return fork_run(source, dest, changes, epoch, command)
 
 
 def load_policy(path: str | Path, task: str | None = None) -> PolicyCheckpoint:

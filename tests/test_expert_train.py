@@ -96,3 +96,32 @@ def test_report_writes_figure_table_and_csv(tmp_path, cli):
     assert len((out / "curves.csv").read_text().splitlines()) == 3
     result = cli("report", tmp_path / "nowhere", "--out", out)
     assert result.exit_code == 2 and "neither a run directory" in result.output
+
+
+def test_fork_continues_a_copy_with_the_changed_learning_rates(tmp_path, cli):
+    run, fork = tmp_path / "run", tmp_path / "fork"
+    assert cli("expert", "train", "--epochs", "1", *TINY, "--run-dir", run).exit_code == 0
+    source_files = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
+    result = cli("fork", run, fork, "--lr-actor", "0", "--lr-critic", "0", "--epochs", "2")
+    assert result.exit_code == 0, result.output
+    assert f"expert train --resume {fork}" in " ".join(result.output.split())
+    config = json.loads((fork / "config.json").read_text())
+    assert config["loop"]["ddpg"]["lr_actor"] == 0 and config["loop"]["epochs"] == 2
+    assert config["forked_from"]["epoch"] == 1 and config["forked_from"]["run"] == str(run)
+    before, _ = read_checkpoint(fork / "checkpoints" / "last.safetensors")
+
+    assert cli("expert", "train", "--resume", fork).exit_code == 0
+    assert [r["epoch"] for r in rows(fork)] == ["0", "1"]
+    after, meta = read_checkpoint(fork / "checkpoints" / "last.safetensors")
+    # a zero learning rate really replaced the saved one: the updates moved no weight
+    for key in before:
+        if key.startswith(("actor.", "critic.")):
+            assert (before[key] == after[key]).all(), key
+    assert meta["optimizers"]["actor"]["param_groups"][0]["lr"] == 0
+    # the source run is untouched
+    assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == source_files
+
+    result = cli("fork", run, fork)
+    assert result.exit_code == 2 and "not empty" in result.output
+    result = cli("fork", run, tmp_path / "f2", "--epochs", "1")
+    assert result.exit_code == 2 and "starts at epoch 1" in result.output
