@@ -120,6 +120,11 @@ class _Noisy(_Deterministic):
                                self.agent.spec.action_dim)
 
 
+def action_error(pi: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    """Per-row behaviour-cloning error ||mu(s) - a||^2 (float32 even under autocast)."""
+    return (pi.float() - action).pow(2).sum(-1)
+
+
 def bc_term(weight: float, q_filter: bool = True) -> ActorTerm:
     """Behaviour cloning on the batch's demonstration rows (`is_demo`), optionally with the
     Q-filter of Nair et al. (2018): weight * mean_demo ||mu(s) - a||^2 * [Q(s, a) > Q(s, mu(s))]."""
@@ -128,7 +133,7 @@ def bc_term(weight: float, q_filter: bool = True) -> ActorTerm:
         demo = batch["is_demo"] > 0.5
         if not demo.any():
             return torch.zeros((), device=pi.device), {}
-        error = (pi[demo] - batch["action"][demo]).pow(2).sum(-1)
+        error = action_error(pi[demo], batch["action"][demo])
         keep = torch.ones_like(error)
         if q_filter:
             with torch.no_grad():
@@ -256,7 +261,7 @@ class DDPG:
         demonstrations; no critic, no reward)."""
         with self.autocast():
             pi = self.actor(batch["x"])
-        loss = (pi.float() - batch["action"]).pow(2).sum(-1).mean()
+        loss = action_error(pi, batch["action"]).mean()
         self.actor_opt.zero_grad(set_to_none=True)
         loss.backward()
         self.actor_opt.step()
