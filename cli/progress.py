@@ -76,6 +76,20 @@ class RecordProgress:
         self.progress.stop()
 
 
+def builtin_demos(console: Console, task: str):
+    """The builtin expert's demonstrations for `task` (dgail.train.default_demos), with a
+    progress bar while they are recorded on first use."""
+    from dgail.train import DEFAULT_NUM_DEMOS, default_demos
+
+    console.print(f"demonstrations for {task}: {DEFAULT_NUM_DEMOS} episodes of the builtin expert "
+                  f"(recorded on first use, then cached)")
+    progress = RecordProgress(console, DEFAULT_NUM_DEMOS)
+    try:
+        return default_demos(task, on_batch=progress)
+    finally:
+        progress.stop()
+
+
 def print_run_summary(console: Console, run, rows: list[dict]) -> None:
     """One line after a training command: where the run is and how it ended."""
     last = rows[-1] if rows else {}

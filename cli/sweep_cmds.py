@@ -47,7 +47,8 @@ def sweep(
     from dgail.data import load_demos
     from dgail.errors import DgailError
     from dgail.sweep import PRESETS, job_state, make_grid, run_sweep
-    from dgail.train import default_demos, get_method
+    from cli.progress import builtin_demos
+    from dgail.train import get_method
 
     base = PRESETS.get(preset, {}) if preset else {}
     if preset and preset not in PRESETS:
@@ -67,8 +68,7 @@ def sweep(
                 load_demos(demos, task=task)  # checked once here, not in every job
                 demo_paths[task] = str(demos)
             else:
-                console.print(f"demonstrations for {task}: builtin expert (cached)")
-                demo_paths[task] = str(default_demos(task))
+                demo_paths[task] = str(builtin_demos(console, task))
 
     table = Table(title=f"sweep: {len(jobs)} jobs, {epochs} epochs each, in {out}")
     for col in ("job", "state"):

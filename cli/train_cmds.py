@@ -8,7 +8,7 @@ from typing import Optional
 import typer
 
 from cli.main import app, console, invoked_command, user_errors, write_json_out
-from cli.progress import epoch_progress, print_run_summary
+from cli.progress import builtin_demos, epoch_progress, print_run_summary
 
 
 def _opt(help_text: str, *flags: str):
@@ -80,7 +80,7 @@ def train(
 ):
     """Learn a task: DGAIL from demonstrations (never the env's reward) or a baseline."""
     from dgail.data import load_demos
-    from dgail.train import DEFAULT_NUM_DEMOS, build_config, default_demos, get_method
+    from dgail.train import build_config, get_method
     from dgail.train import train as train_method
 
     options = {k: v for k, v in ctx.params.items()
@@ -97,16 +97,7 @@ def train(
             options["epochs"] = saved["loop"]["epochs"]
     spec = get_method(method)
     if spec.needs_demos and demos is None:
-        task = env or "push"
-        console.print(f"no --demos: using {DEFAULT_NUM_DEMOS} demonstrations of the builtin "
-                      f"{task} expert (recorded once, then cached)")
-        from cli.progress import RecordProgress
-
-        progress = RecordProgress(console, DEFAULT_NUM_DEMOS)
-        try:
-            demos = default_demos(task, on_batch=progress)
-        finally:
-            progress.stop()
+        demos = builtin_demos(console, env or "push")
     task = env or (load_demos(demos).task if demos is not None else "push")
     if options.get("matmul_dtype") in (None, "auto") and "matmul_dtype" in spec.options:
         from dgail.offpolicy import best_matmul_dtype
