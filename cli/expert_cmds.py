@@ -27,6 +27,8 @@ def expert_train(
     batch_size: int = typer.Option(1024, "--batch-size"),
     buffer_episodes: int = typer.Option(20_000, "--buffer-episodes", help="Replay capacity."),
     test_episodes: int = typer.Option(50, "--test-episodes", help="Monitor episodes per epoch."),
+    snapshot_every: int = typer.Option(0, "--snapshot-every",
+                                       help="Keep every N-th epoch's policy (0: none)."),
     workers: int = typer.Option(2, help="Env worker processes (0: in this process)."),
     matmul_dtype: str = typer.Option("float32", "--matmul-dtype",
                                      help="float32, or bfloat16 (autocast; fast with AMX)."),
@@ -53,7 +55,7 @@ def expert_train(
     config = HERConfig(
         loop=LoopConfig(task=env, epochs=epochs, cycles_per_epoch=cycles, n_envs=n_envs,
                         workers=workers, test_episodes=test_episodes, seed=seed,
-                        buffer_episodes=buffer_episodes,
+                        buffer_episodes=buffer_episodes, snapshot_every=snapshot_every,
                         ddpg=DDPGConfig(matmul_dtype=matmul_dtype)),
         rollouts_per_cycle=rollouts, updates_per_cycle=updates, batch_size=batch_size)
     cycles_per_epoch = saved["loop"]["cycles_per_epoch"] if saved else config.loop.cycles_per_epoch

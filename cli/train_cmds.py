@@ -69,6 +69,8 @@ def train(
     n_envs: Optional[int] = _opt("Parallel envs = episodes per cycle (10).", "--n-envs"),
     cycles: Optional[int] = _opt("Cycles per epoch (10; sgail 1)."),
     test_episodes: Optional[int] = _opt("Evaluation episodes per epoch (100).", "--test-episodes"),
+    snapshot_every: Optional[int] = _opt("Keep every N-th epoch's policy as "
+                                         "checkpoints/epoch-<row> (0: none).", "--snapshot-every"),
     buffer_episodes: Optional[int] = _opt("Replay capacity in episodes (10000).",
                                           "--buffer-episodes"),
     workers: Optional[int] = _opt("Processes stepping the envs (2)."),
@@ -130,8 +132,8 @@ def evaluate(
     n_envs: int = typer.Option(20, "--n-envs"),
     workers: int = typer.Option(2),
     checkpoint: Optional[str] = typer.Option(
-        None, "--checkpoint", help="Of a run directory: best (by monitor success; the default) "
-                                   "or last (where training ended)."),
+        None, "--checkpoint", help="Of a run directory: best (by monitor success; the default), "
+                                   "last (where training ended) or epoch-N (a snapshot)."),
     json_out: Optional[Path] = typer.Option(
         None, "--json", help="Write the result as JSON (with --mse on a run directory, default: "
                              "RUN/eval/mse-<demos>-n<episodes>[-last].json)."),
@@ -168,7 +170,7 @@ def evaluate(
     result = imitation_metrics(policy, data, episodes, n_envs=n_envs, workers=workers)
     print_imitation_table(result)
     if json_out is None and run_dir is not None:
-        suffix = "-last" if checkpoint == "last" else ""
+        suffix = "" if checkpoint in (None, "best") else "-" + Path(policy).stem
         json_out = run_dir / "eval" / f"mse-{Path(demos).stem}-n{result['episodes']}{suffix}.json"
     write_json_out(result, json_out)
 
@@ -186,6 +188,8 @@ def fork(
     batch_size: Optional[int] = typer.Option(None, "--batch-size"),
     noise: Optional[float] = typer.Option(None, help="Gaussian exploration noise."),
     random_eps: Optional[float] = typer.Option(None, "--random-eps"),
+    snapshot_every: Optional[int] = typer.Option(None, "--snapshot-every",
+                                                 help="Keep every N-th epoch's policy."),
 ):
     """Branch a run: copy its checkpoint, replay and metrics to DEST with some options changed
     (e.g. a lower learning rate from here on), then continue it with `--resume DEST`."""
@@ -193,7 +197,7 @@ def fork(
 
     run = fork_run(source, dest, command=invoked_command(ctx), epochs=epochs, lr_actor=lr_actor,
                    lr_critic=lr_critic, updates=updates, batch_size=batch_size, noise=noise,
-                   random_eps=random_eps)
+                   random_eps=random_eps, snapshot_every=snapshot_every)
     forked = run.config()["forked_from"]
     changed = ", ".join(f"{k}={v}" for k, v in forked["changes"].items()) or "no changes"
     train = "expert train" if str(forked.get("command") or "").startswith("dgail expert") \

@@ -134,9 +134,13 @@ RUN_CHECKPOINTS = ("best", "last")
 
 def resolve_policy_path(spec: str | Path, checkpoint: str | None = None) -> Path:
     """'builtin:NAME', a checkpoint file, or a run directory: its `checkpoint` ('best' by
-    monitor success, or 'last' where training ended), by default best, else last."""
+    monitor success, 'last' where training ended, or 'epoch-N' / 'N', the snapshot of metrics
+    row N), by default best, else last."""
     if checkpoint is not None and checkpoint not in RUN_CHECKPOINTS:
-        raise DgailError(f"--checkpoint must be best or last, not {checkpoint!r}")
+        number = checkpoint.removeprefix("epoch-")
+        if not number.isdigit():
+            raise DgailError(f"--checkpoint must be best, last or epoch-N, not {checkpoint!r}")
+        checkpoint = f"epoch-{int(number):04d}"
     text = str(spec)
     path = Path(text)
     if path.is_dir():
@@ -144,8 +148,10 @@ def resolve_policy_path(spec: str | Path, checkpoint: str | None = None) -> Path
         for name in names:
             if (path / "checkpoints" / f"{name}.safetensors").is_file():
                 return path / "checkpoints" / f"{name}.safetensors"
+        snapshots = sorted(p.stem for p in (path / "checkpoints").glob("epoch-*.safetensors"))
         raise DgailError(f"{path}: a directory without "
-                         f"{' or '.join(f'checkpoints/{n}.safetensors' for n in names)}")
+                         f"{' or '.join(f'checkpoints/{n}.safetensors' for n in names)}"
+                         + (f" (snapshots: {', '.join(snapshots)})" if snapshots else ""))
     if checkpoint is not None:
         raise DgailError(f"--checkpoint selects a run directory's checkpoint; {spec} is not "
                          "a directory")

@@ -6,6 +6,7 @@
         tb/                  TensorBoard events (namespaced keys: train/..., eval/...)
         checkpoints/last.safetensors   state after the last completed epoch (for --resume)
         checkpoints/best.safetensors   policy of the best monitored epoch
+        checkpoints/epoch-<e>.safetensors  policy after metrics row e (with --snapshot-every)
         replay/epoch_<e>.npz the episodes collected in epoch e (so a resumed run has its buffer)
 
 Resume contract: everything after the last checkpoint is discarded (metrics rows beyond it are
@@ -55,7 +56,7 @@ def fork_run(source: str | Path, dest: str | Path, changes: dict[str, Any], epoc
         *parents, leaf = dotted.split(".")
         for key in parents:
             node = node.get(key) if isinstance(node, dict) else None
-        if not isinstance(node, dict) or leaf not in node:
+        if not isinstance(node, dict):  # a field may be new (older configs lack it), not its parent
             raise DgailError(f"{src.config_path}: has no field '{dotted}' to change")
         node[leaf] = value
     config["forked_from"] = {"run": str(src.path), "epoch": epoch,
@@ -124,6 +125,10 @@ class RunDir:
 
     def config(self) -> dict:
         return read_json(self.config_path)
+
+    def snapshot_ckpt(self, epoch: int) -> Path:
+        """The policy snapshot of metrics row `epoch` (LoopConfig.snapshot_every)."""
+        return self.ckpt_dir / f"epoch-{epoch:04d}.safetensors"
 
     # ---------------------------------------------------------------- metrics
     def metrics(self) -> list[dict[str, str]]:

@@ -44,6 +44,7 @@ LOOP_OPTIONS = {
     "epochs": "loop.epochs", "seed": "loop.seed", "n_envs": "loop.n_envs",
     "cycles": "loop.cycles_per_epoch", "test_episodes": "loop.test_episodes",
     "buffer_episodes": "loop.buffer_episodes", "workers": "loop.workers",
+    "snapshot_every": "loop.snapshot_every",
 }
 DDPG_OPTIONS = {"polyak": "loop.ddpg.polyak", "matmul_dtype": "loop.ddpg.matmul_dtype"}
 DISC_OPTIONS = {"reward_form": "disc.reward_form", "disc_lr": "disc.lr",

@@ -43,6 +43,9 @@ class LoopConfig:
     seed: int = 0
     buffer_episodes: int = 20_000
     ewma_beta: float = 0.9
+    snapshot_every: int = 0
+    """Also keep the policy of every N-th epoch (checkpoints/epoch-<row>.safetensors, named by
+    its metrics row; 0: none) to pick from later on validation tasks."""
     device: str = "cpu"
     ddpg: DDPGConfig = field(default_factory=DDPGConfig)
 
@@ -211,11 +214,15 @@ class Trainer:
                      "extra": extra_json})
         save_checkpoint(self.run.last_ckpt, meta, {**self.agent.modules(), **modules},
                         {**self.agent.optimizers(), **optimizers})
+        policy = self._meta("policy")
+        policy["measured"] = {"monitor_success_rate": success, "epoch": self.epoch - 1}
         if success > self.best_success:
             self.best_success = success
-            best = self._meta("policy")
-            best["measured"] = {"monitor_success_rate": success, "epoch": self.epoch - 1}
-            save_checkpoint(self.run.best_ckpt, best, {"actor": self.agent.actor})
+            save_checkpoint(self.run.best_ckpt, policy, {"actor": self.agent.actor})
+        every = self.loop.snapshot_every
+        if every > 0 and self.epoch % every == 0:
+            save_checkpoint(self.run.snapshot_ckpt(self.epoch - 1), policy,
+                            {"actor": self.agent.actor})
         self.run.prune_replay_chunks(self.epoch, self.loop.buffer_episodes)
 
     def resume(self) -> None:
@@ -290,7 +297,7 @@ def launch(make_trainer: Callable[[Any, RunDir], Trainer], config, method: str,
 FORKABLE = {
     "epochs": "loop.epochs", "lr_actor": "loop.ddpg.lr_actor", "lr_critic": "loop.ddpg.lr_critic",
     "updates": "updates_per_cycle", "batch_size": "batch_size", "noise": "noise_eps",
-    "random_eps": "random_eps",
+    "random_eps": "random_eps", "snapshot_every": "loop.snapshot_every",
 }
 """Options a fork may change (option name -> config field): what the loop reads afresh every
 cycle. Anything else (the task, networks, seeds, buffer) is fixed for a run's life."""

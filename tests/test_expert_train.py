@@ -102,7 +102,8 @@ def test_fork_continues_a_copy_with_the_changed_learning_rates(tmp_path, cli):
     run, fork = tmp_path / "run", tmp_path / "fork"
     assert cli("expert", "train", "--epochs", "1", *TINY, "--run-dir", run).exit_code == 0
     source_files = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
-    result = cli("fork", run, fork, "--lr-actor", "0", "--lr-critic", "0", "--epochs", "2")
+    result = cli("fork", run, fork, "--lr-actor", "0", "--lr-critic", "0", "--epochs", "2",
+                 "--snapshot-every", "1")
     assert result.exit_code == 0, result.output
     assert f"expert train --resume {fork}" in " ".join(result.output.split())
     config = json.loads((fork / "config.json").read_text())
@@ -114,10 +115,23 @@ def test_fork_continues_a_copy_with_the_changed_learning_rates(tmp_path, cli):
     assert [r["epoch"] for r in rows(fork)] == ["0", "1"]
     after, meta = read_checkpoint(fork / "checkpoints" / "last.safetensors")
     # a zero learning rate really replaced the saved one: the updates moved no weight
-    for key in before:
-        if key.startswith(("actor.", "critic.")):
-            assert (before[key] == after[key]).all(), key
+    weights = [k for k in before if k.startswith(("module/actor/", "module/critic/"))]
+    assert len(weights) == 16
+    for key in weights:
+        assert (before[key] == after[key]).all(), key
     assert meta["optimizers"]["actor"]["param_groups"][0]["lr"] == 0
+    # snapshots were switched on by the fork: only the epoch trained after it has one
+    assert sorted(p.name for p in (fork / "checkpoints").glob("epoch-*")) == [
+        "epoch-0001.safetensors"]
+    snap, snap_meta = read_checkpoint(fork / "checkpoints" / "epoch-0001.safetensors")
+    assert snap_meta["measured"]["epoch"] == 1 and (
+        snap["module/actor/net.0.weight"] == after["module/actor/net.0.weight"]).all()
+    result = cli("eval", fork, "--checkpoint", "epoch-1", "--episodes", "2", "--workers", "0")
+    assert result.exit_code == 0, result.output
+    result = cli("eval", fork, "--checkpoint", "7", "--episodes", "2")
+    assert result.exit_code == 2 and "snapshots: epoch-0001" in result.output
+    result = cli("eval", fork, "--checkpoint", "newest", "--episodes", "2")
+    assert result.exit_code == 2 and "best, last or epoch-N" in result.output
     # the source run is untouched
     assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == source_files
 
