@@ -30,6 +30,9 @@ def expert_train(
     snapshot_every: int = typer.Option(0, "--snapshot-every",
                                        help="Keep every N-th epoch's policy (0: none)."),
     workers: int = typer.Option(2, help="Env worker processes (0: in this process)."),
+    norm_clip: float = typer.Option(5.0, "--norm-clip",
+                                    help="Clip normalised inputs at +-this many std (HER: 5; "
+                                         "10 for pick-and-place, docs/RESULTS.md)."),
     matmul_dtype: str = typer.Option("float32", "--matmul-dtype",
                                      help="float32, or bfloat16 (autocast; fast with AMX)."),
     seed: int = typer.Option(0),
@@ -56,7 +59,7 @@ def expert_train(
         loop=LoopConfig(task=env, epochs=epochs, cycles_per_epoch=cycles, n_envs=n_envs,
                         workers=workers, test_episodes=test_episodes, seed=seed,
                         buffer_episodes=buffer_episodes, snapshot_every=snapshot_every,
-                        ddpg=DDPGConfig(matmul_dtype=matmul_dtype)),
+                        ddpg=DDPGConfig(matmul_dtype=matmul_dtype, norm_clip=norm_clip)),
         rollouts_per_cycle=rollouts, updates_per_cycle=updates, batch_size=batch_size)
     cycles_per_epoch = saved["loop"]["cycles_per_epoch"] if saved else config.loop.cycles_per_epoch
     with epoch_progress(console, cycles_per_epoch, f"expert {env}") as callbacks:
@@ -97,33 +100,59 @@ def print_eval_table(result: dict, title: str) -> None:
 
 @user_errors
 def export_policy(
-    run_dir: Path = typer.Argument(..., help="A run directory (an expert's or any method's)."),
+    source: Path = typer.Argument(..., help="A run directory (an expert's or any method's) or a "
+                                            "checkpoint file."),
     out: Path = typer.Argument(..., help="Policy file to write (.safetensors)."),
     episodes: int = typer.Option(1000, help="Held-out episodes to measure and record."),
-    checkpoint: str = typer.Option("best", help="best (by monitor success) or last."),
+    checkpoint: Optional[str] = typer.Option(
+        None, help="Of a run directory: best (by monitor success; the default), last or epoch-N."),
+    norm_clip: Optional[float] = typer.Option(
+        None, "--norm-clip", help="Clip the normalised inputs at +-this many std instead of the "
+                                  "clip trained with (recorded in the file)."),
     force: bool = typer.Option(False, help="Overwrite an existing file."),
 ):
     """Write a run's policy as a standalone file (loadable by `dgail eval`, and as an expert),
     its held-out success measured and recorded in it (how the builtin policies are made)."""
+    import os
+
     from dgail.checkpoints import PolicyCheckpoint, resolve_policy_path, save_checkpoint
     from dgail.errors import DgailError
     from dgail.evaluation import evaluate_checkpoint
-    from dgail.runs import RunDir
 
-    run = RunDir.open(run_dir)
     if out.exists() and not force:
         raise DgailError(f"{out}: exists; pass --force to overwrite")
-    path = resolve_policy_path(run.path, checkpoint)
+    if source.is_dir():
+        from dgail.runs import RunDir
+
+        RunDir.open(source)
+        path = resolve_policy_path(source, checkpoint or "best")
+    else:
+        path = resolve_policy_path(source, checkpoint)
     policy = PolicyCheckpoint(path)
-    result = evaluate_checkpoint(str(path), episodes, task=policy.spec.task)
-    print_eval_table(result, f"{policy.meta.get('method', 'policy')} {policy.spec.task}")
     drop = ("optimizers", "format_version", "rng", "extra", "replay_total")
     meta = {k: v for k, v in policy.meta.items() if k not in drop}
     meta["kind"] = "policy"
-    meta["measured"] = {**meta.get("measured", {}), "heldout": result}
-    meta["source_run"] = str(run.path)
+    meta["source_run"] = str(source)
+    meta["source_checkpoint"] = str(path)
+    if norm_clip is not None:
+        if not norm_clip > 0:
+            raise DgailError(f"--norm-clip must be positive, not {norm_clip}")
+        trained = {name: meta["normalizers"][name]["clip"] for name in ("obs", "goal")}
+        for name in ("obs", "goal"):
+            meta["normalizers"][name] = {**meta["normalizers"][name], "clip": norm_clip}
+        meta["norm_clip_changed"] = {"trained": trained, "exported": norm_clip}
     out.parent.mkdir(parents=True, exist_ok=True)
-    save_checkpoint(out, meta, {"actor": policy.actor})
+    tmp = out.with_name(out.name + ".tmp")
+    save_checkpoint(tmp, meta, {"actor": policy.actor})
+    try:  # measured as written (with its clip), then moved into place
+        result = evaluate_checkpoint(str(tmp), episodes, task=policy.spec.task)
+        result["policy"] = str(out)
+        print_eval_table(result, f"{policy.meta.get('method', 'policy')} {policy.spec.task}")
+        meta["measured"] = {**meta.get("measured", {}), "heldout": result}
+        save_checkpoint(tmp, meta, {"actor": policy.actor})
+        os.replace(tmp, out)
+    finally:
+        tmp.unlink(missing_ok=True)
     console.print(f"wrote {out}")
 
 

@@ -41,6 +41,8 @@ def train(
     random_eps: Optional[float] = _opt("P(uniform random action) (dgail 0, HER 0.3).",
                                        "--random-eps"),
     polyak: Optional[float] = _opt("Target update: 1 - delta (0.95)."),
+    norm_clip: Optional[float] = _opt("Clip normalised inputs at +-this many std (5; 10 for "
+                                      "pick-and-place, docs/RESULTS.md).", "--norm-clip"),
     reward_action: Optional[str] = _opt("'policy': r = D(s, mu(s)) (eq. 15); 'stored': D(s, a).",
                                         "--reward-action"),
     reward_form: Optional[str] = _opt("d (dgail), -log(1-d) (sgail) or logit.", "--reward-form"),
@@ -190,6 +192,8 @@ def fork(
     random_eps: Optional[float] = typer.Option(None, "--random-eps"),
     snapshot_every: Optional[int] = typer.Option(None, "--snapshot-every",
                                                  help="Keep every N-th epoch's policy."),
+    norm_clip: Optional[float] = typer.Option(None, "--norm-clip",
+                                              help="Clip normalised inputs at +-this many std."),
 ):
     """Branch a run: copy its checkpoint, replay and metrics to DEST with some options changed
     (e.g. a lower learning rate from here on), then continue it with `--resume DEST`."""
@@ -197,7 +201,7 @@ def fork(
 
     run = fork_run(source, dest, command=invoked_command(ctx), epochs=epochs, lr_actor=lr_actor,
                    lr_critic=lr_critic, updates=updates, batch_size=batch_size, noise=noise,
-                   random_eps=random_eps, snapshot_every=snapshot_every)
+                   random_eps=random_eps, snapshot_every=snapshot_every, norm_clip=norm_clip)
     forked = run.config()["forked_from"]
     changed = ", ".join(f"{k}={v}" for k, v in forked["changes"].items()) or "no changes"
     train = "expert train" if str(forked.get("command") or "").startswith("dgail expert") \

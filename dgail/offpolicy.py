@@ -42,6 +42,9 @@ class DDPGConfig:
     clip_obs: float = 200.0
     """Raw observations and goals are clipped to +-clip_obs before normalising."""
     norm_clip: float = 5.0
+    """Normalised inputs are clipped to +-norm_clip std (the HER baselines' 5). Note: on
+    pick-and-place, 5 hides object heights above ~0.35 m over the table (goals reach 0.45 m),
+    see docs/RESULTS.md section 1."""
     norm_eps: float = 0.01
     matmul_dtype: str = "float32"
     """'bfloat16' runs the updates' hidden layers under CPU autocast (fast on CPUs with AMX);
@@ -288,13 +291,15 @@ class DDPG:
     def optimizers(self) -> dict[str, torch.optim.Optimizer]:
         return {"actor": self.actor_opt, "critic": self.critic_opt}
 
-    def apply_config_lr(self) -> None:
-        """Learning rates from the config (a restored optimiser state brings the saved ones;
-        a forked run may have changed them)."""
+    def apply_config(self) -> None:
+        """Learning rates and the normalisers' clip from the config, after a checkpoint restored
+        the saved ones (a forked run may have changed them)."""
         for opt, lr in ((self.actor_opt, self.config.lr_actor),
                         (self.critic_opt, self.config.lr_critic)):
             for group in opt.param_groups:
                 group["lr"] = lr
+        for norm in self.normalizers().values():
+            norm.clip = self.config.norm_clip
 
     def normalizers(self) -> dict[str, Normalizer]:
         return {"obs": self.obs_norm, "goal": self.goal_norm}

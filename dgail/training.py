@@ -231,10 +231,10 @@ class Trainer:
             load_module(module, tensors, name, self.run.last_ckpt)
         for name, opt in self.agent.optimizers().items():
             load_optimizer(opt, tensors, doc, name)
-        if isinstance(self.agent, DDPG):
-            self.agent.apply_config_lr()
         for name, norm in self.agent.normalizers().items():
             norm.load_state_dict(doc["normalizers"][name])
+        if isinstance(self.agent, DDPG):
+            self.agent.apply_config()
         self.epoch, self.episodes = int(doc["epoch"]), int(doc["episodes"])
         self.wall_time, self.ewma_success = float(doc["wall_time"]), doc["ewma_success"]
         self.best_success = float(doc["best_success"])
@@ -298,6 +298,7 @@ FORKABLE = {
     "epochs": "loop.epochs", "lr_actor": "loop.ddpg.lr_actor", "lr_critic": "loop.ddpg.lr_critic",
     "updates": "updates_per_cycle", "batch_size": "batch_size", "noise": "noise_eps",
     "random_eps": "random_eps", "snapshot_every": "loop.snapshot_every",
+    "norm_clip": "loop.ddpg.norm_clip",
 }
 """Options a fork may change (option name -> config field): what the loop reads afresh every
 cycle. Anything else (the task, networks, seeds, buffer) is fixed for a run's life."""
@@ -319,9 +320,9 @@ def fork(source: str | Path, dest: str | Path, command: str | None = None,
     if options.get("epochs") is not None and options["epochs"] <= epoch:
         raise DgailError(f"--epochs {options['epochs']}: the fork starts at epoch {epoch}; "
                          f"give a larger total")
-    if src.config().get("method") == "sgail" and any(
-            k.startswith("loop.ddpg.lr") for k in changes):
-        raise DgailError(f"{source}: an sgail run's PPO generator has no DDPG learning rates")
+    if src.config().get("method") == "sgail" and any(k.startswith("loop.ddpg") for k in changes):
+        raise DgailError(f"{source}: an sgail run's PPO generator has no DDPG learning rates or "
+                         f"normalisers to change")
     return fork_run(source, dest, changes, epoch, command)
 
 

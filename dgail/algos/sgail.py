@@ -123,7 +123,8 @@ class PPOAgent:
         from stable_baselines3.common.vec_env import DummyVecEnv
 
         self.spec = spec
-        self.config = DDPGConfig(hidden=HIDDEN)  # hidden sizes and clip_obs for checkpoints
+        # hidden sizes, clip_obs and the normalisers' clip (the loop's DDPG settings) for checkpoints
+        self.config = DDPGConfig(hidden=HIDDEN, norm_clip=config.loop.ddpg.norm_clip)
         data = demo_buffer.data
         self.obs_norm = Normalizer(spec.obs_dim, self.config.norm_eps, self.config.norm_clip)
         self.goal_norm = Normalizer(spec.goal_dim, self.config.norm_eps, self.config.norm_clip)
