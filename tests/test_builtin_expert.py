@@ -9,7 +9,7 @@ from dgail.errors import DgailError
 
 
 @pytest.mark.parametrize("task, floor", [("push", 0.95),  # 99.7 % on 1000 held-out when shipped
-                                         ("pick-and-place", 0.85)])  # 96.4 %
+                                         ("pick-and-place", 0.95)])  # 99.6 %
 def test_builtin_expert_succeeds(cli, tmp_path, task, floor):
     out = tmp_path / "eval.json"
     result = cli("expert", "eval", "--env", task, "--expert", "builtin", "--episodes", "20",
@@ -32,6 +32,12 @@ def test_shipped_checkpoints_are_self_describing(name):
     assert "expert train" in meta["command"]
     assert meta["measured"]["heldout"]["episodes"] >= 1000
     assert set(meta["normalizers"]) == {"obs", "goal"}
+
+
+def test_pick_and_place_expert_records_its_widened_input_clip():
+    _, meta = read_checkpoint(builtin_policy("expert-pick-and-place"))
+    assert meta["norm_clip_changed"]["trained"] == {"obs": 5.0, "goal": 5.0}
+    assert meta["normalizers"]["obs"]["clip"] == meta["normalizers"]["goal"]["clip"] == 10.0
 
 
 @pytest.mark.parametrize("name, floor, bc_weight", [

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import dgail.envs as envs
+from dgail.checkpoints import read_checkpoint
 from dgail.data import read_demos
 from dgail.envs import VecEnv
 from dgail.runs import RunDir
@@ -53,6 +54,12 @@ def test_each_method_runs_two_epochs_through_the_cli_and_evaluates(method, tmp_p
     assert cli("export", run, policy, "--episodes", "2").exit_code == 0
     result = cli("export", run, policy, "--episodes", "2")
     assert result.exit_code == 2 and "--force" in result.output
+    widened = tmp_path / "widened.safetensors"  # from the file, with another input clip
+    assert cli("export", policy, widened, "--episodes", "2", "--norm-clip", "7").exit_code == 0
+    meta = read_checkpoint(widened)[1]
+    assert meta["normalizers"]["obs"]["clip"] == 7 and meta["norm_clip_changed"]["exported"] == 7
+    assert meta["measured"]["heldout"]["policy"] == str(widened)
+    assert not list(tmp_path.glob("*.tmp"))
     result = cli("eval", "--policy", policy, "--episodes", "2", "--workers", "0")
     assert result.exit_code == 0 and "success rate" in result.output
 
