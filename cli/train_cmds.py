@@ -41,8 +41,9 @@ def train(
     random_eps: Optional[float] = _opt("P(uniform random action) (dgail 0, HER 0.3).",
                                        "--random-eps"),
     polyak: Optional[float] = _opt("Target update: 1 - delta (0.95)."),
-    norm_clip: Optional[float] = _opt("Clip normalised inputs at +-this many std (5; 10 for "
-                                      "pick-and-place, docs/RESULTS.md).", "--norm-clip"),
+    norm_clip: Optional[float] = _opt("Clip normalised inputs at +-this many std (10; the HER "
+                                      "baselines use 5, docs/RESULTS.md section 8).",
+                                      "--norm-clip"),
     reward_action: Optional[str] = _opt("'policy': r = D(s, mu(s)) (eq. 15); 'stored': D(s, a).",
                                         "--reward-action"),
     reward_form: Optional[str] = _opt("d (dgail), -log(1-d) (sgail) or logit.", "--reward-form"),

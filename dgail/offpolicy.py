@@ -42,9 +42,9 @@ class DDPGConfig:
     clip_obs: float = 200.0
     """Raw observations and goals are clipped to +-clip_obs before normalising."""
     norm_clip: float = 5.0
-    """Normalised inputs are clipped to +-norm_clip std (the HER baselines' 5). Note: on
-    pick-and-place, 5 hides object heights above ~0.35 m over the table (goals reach 0.45 m),
-    see docs/RESULTS.md section 1."""
+    """Normalised inputs are clipped to +-norm_clip std (the HER baselines' 5, kept here for the
+    expert recipes; `dgail train` uses 10: on pick-and-place 5 hides block heights above ~0.35 m
+    over the table while goals reach 0.45 m, docs/RESULTS.md section 8)."""
     norm_eps: float = 0.01
     matmul_dtype: str = "float32"
     """'bfloat16' runs the updates' hidden layers under CPU autocast (fast on CPUs with AMX);

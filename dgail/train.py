@@ -75,6 +75,9 @@ SGAIL_OPTIONS = {**LOOP_OPTIONS, **DISC_OPTIONS, "n_steps": "n_steps",
 # The loop every off-policy method in `dgail train` shares: an epoch is 10 cycles of 10 parallel
 # episodes (100 episodes, as in the paper), Adam betas (0.9, 0.99) as the paper's section 4.2.
 TRAIN_LOOP = LoopConfig(n_envs=10, cycles_per_epoch=10, buffer_episodes=10_000)
+TRAIN_NORM_CLIP = 10.0
+"""Inputs clipped at +-10 std, not the HER baselines' 5: at 5 the policy cannot see the block
+above ~0.35 m (pick-and-place goals reach 0.45 m) or far pushes (docs/RESULTS.md section 8)."""
 
 
 @dataclass(frozen=True)
@@ -91,7 +94,14 @@ class Method:
 
 def _offpolicy_loop(**kw) -> LoopConfig:
     return dataclasses.replace(TRAIN_LOOP, ddpg=dataclasses.replace(
-        TRAIN_LOOP.ddpg, adam_betas=(0.9, 0.99)), **kw)
+        TRAIN_LOOP.ddpg, adam_betas=(0.9, 0.99), norm_clip=TRAIN_NORM_CLIP), **kw)
+
+
+def _sgail_default():
+    from dgail.algos.sgail import SGAILConfig
+    loop = SGAILConfig().loop
+    return SGAILConfig(loop=dataclasses.replace(
+        loop, ddpg=dataclasses.replace(loop.ddpg, norm_clip=TRAIN_NORM_CLIP)))
 
 
 # `dgail train` defaults for dgail, chosen by measurement (docs/RESULTS.md, sections 4, 6, 7); the
@@ -121,7 +131,7 @@ def _methods() -> dict[str, Method]:
     from dgail.algos.ddpg_her import DDPGHER, HERConfig
     from dgail.algos.ddpgfd import DDPGfD, DDPGfDConfig
     from dgail.algos.dgail import DGAIL
-    from dgail.algos.sgail import SGAIL, SGAILConfig
+    from dgail.algos.sgail import SGAIL
 
     return {m.name: m for m in [
         Method("dgail", "DDPG generator, discriminator reward, IM and action losses",
@@ -134,7 +144,7 @@ def _methods() -> dict[str, Method]:
                True, DDPG_GAIL_OPTIONS, _ddpg_gail_default, DDPGGAIL,
                lambda c: ddpg_gail_config(c).resolved()),
         Method("sgail", "GAIL with a PPO generator (Stable-Baselines3)",
-               True, SGAIL_OPTIONS, SGAILConfig, SGAIL),
+               True, SGAIL_OPTIONS, _sgail_default, SGAIL),
     ]}
 
 
