@@ -32,6 +32,11 @@ class Normalizer:
     def normalize(self, x: np.ndarray) -> np.ndarray:
         return np.clip((x - self.mean) / self.std, -self.clip, self.clip).astype(np.float32)
 
+    def clipped_rows(self, x: np.ndarray) -> np.ndarray:
+        """Per row of `x`: does normalising clip any entry (the policy cannot tell it apart)?"""
+        z = (np.asarray(x).reshape(-1, self.size) - self.mean) / self.std
+        return (np.abs(z) > self.clip).any(axis=1)
+
     def state_dict(self) -> dict:
         return {
             "size": self.size, "eps": self.eps, "clip": self.clip, "count": self.count,

@@ -167,6 +167,7 @@ class Trainer:
                 row = {"epoch": self.epoch, "episodes": self.episodes,
                        "env_steps": self.episodes * EPISODE_STEPS}
                 row.update(mean_metrics(cycle_metrics))
+                row.update(self._clipped_inputs())
                 row.update(pre_metrics)
                 pre_metrics = {}
                 row.update(self.evaluate())
@@ -192,6 +193,18 @@ class Trainer:
                 self.venv.close()
             self.run.close()
         return self.run.metrics()
+
+    def _clipped_inputs(self) -> dict[str, float]:
+        """Share of this epoch's exploration states whose observation or goal the input
+        normaliser clips (the policy sees them as less extreme than they are)."""
+        if not self._new_episodes:
+            return {}
+        norms = self.agent.normalizers()
+        clip = self.loop.ddpg.clip_obs
+        obs = np.clip(np.concatenate([e["observation"] for e in self._new_episodes]), -clip, clip)
+        goal = np.clip(np.concatenate([e["desired_goal"] for e in self._new_episodes]), -clip, clip)
+        hit = norms["obs"].clipped_rows(obs) | norms["goal"].clipped_rows(goal)
+        return {"inputs/clipped_share": float(hit.mean())}
 
     # ---------------------------------------------------------------- checkpoints
     def _meta(self, kind: str) -> dict[str, Any]:

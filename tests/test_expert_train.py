@@ -36,6 +36,7 @@ def test_two_cycle_run_writes_a_valid_run_directory_and_resumes(tmp_path, cli):
     assert row["epoch"] == "0" and int(row["episodes"]) == 4 and int(row["env_steps"]) == 200
     for key in ("eval/success_rate", "train/loss/critic", "train/loss/actor", "time/wall_s"):
         assert key in row
+    assert 0.0 <= float(row["inputs/clipped_share"]) <= 1.0
     assert list((run / "tb").glob("events.out.tfevents.*"))
     _, meta = read_checkpoint(run / "checkpoints" / "last.safetensors")
     assert meta["epoch"] == 1 and meta["task"] == "push"

@@ -24,6 +24,13 @@ def test_clipping_and_std_floor():
     np.testing.assert_array_equal(out, [[2.0, -2.0]])
 
 
+def test_clipped_rows_flags_rows_beyond_the_clip():
+    norm = Normalizer(2, eps=0.5, clip=2.0)
+    norm.update(np.array([[1.0, 0.0], [1.0, 10.0]]))  # mean (1, 5), std (0.5, 5)
+    rows = np.array([[1.9, 14.0], [2.1, 5.0], [1.0, -6.0], [0.1, 0.0]])
+    np.testing.assert_array_equal(norm.clipped_rows(rows), [False, True, True, False])
+
+
 def test_state_dict_round_trip():
     norm = Normalizer(3)
     norm.update(np.arange(30.0).reshape(10, 3))
