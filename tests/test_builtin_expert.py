@@ -41,7 +41,7 @@ def test_pick_and_place_expert_records_its_widened_input_clip():
 
 
 @pytest.mark.parametrize("name, floor, bc_weight", [
-    ("dgail-push", 0.90, 1000.0),  # 97.9 % on 1000 held-out
+    ("dgail-push", 0.90, 1000.0),  # 98.8 % on 1000 held-out (session 5)
     ("dgail-pick-and-place", 0.90, 1000.0)])  # 98.9 % (session 5)
 def test_builtin_dgail_policies_load_and_do_the_task(cli, tmp_path, name, floor, bc_weight):
     out = tmp_path / "eval.json"
