@@ -77,7 +77,7 @@ SGAIL_OPTIONS = {**LOOP_OPTIONS, **DISC_OPTIONS, "n_steps": "n_steps",
 TRAIN_LOOP = LoopConfig(n_envs=10, cycles_per_epoch=10, buffer_episodes=10_000)
 TRAIN_NORM_CLIP = 10.0
 """Inputs clipped at +-10 std, not the HER baselines' 5: at 5 the policy cannot see the block
-above ~0.35 m (pick-and-place goals reach 0.45 m) or far pushes (docs/RESULTS.md section 8)."""
+above ~0.35 m over the table (pick-and-place goals reach 0.45 m; docs/RESULTS.md sections 1, 8)."""
 
 
 @dataclass(frozen=True)
