@@ -28,8 +28,19 @@ class Curve:
 
     def first_epoch_at(self, level: float = 0.95, beta: float = 0.9) -> int | None:
         """First epoch (1-based count of epochs done) whose EWMA success reaches `level`."""
-        hits = np.flatnonzero(self.ewma(beta) >= level)
-        return int(self.epochs[hits[0]]) + 1 if len(hits) else None
+        return self._first(self.ewma(beta) >= level)
+
+    def first_raw_epoch_at(self, level: float = 0.95) -> int | None:
+        """First epoch (1-based) whose own success (not smoothed) reaches `level`."""
+        return self._first(self.success >= level)
+
+    def tail_mean(self, n: int = 10) -> float:
+        """Mean success over the last `n` epochs (all of them if fewer)."""
+        return float(self.success[-n:].mean())
+
+    def _first(self, hits: np.ndarray) -> int | None:
+        idx = np.flatnonzero(hits)
+        return int(self.epochs[idx[0]]) + 1 if len(idx) else None
 
 
 def load_curve(path: str | Path, label: str | None = None) -> Curve:
@@ -89,13 +100,17 @@ def plot_success(curves: list[Curve], out: str | Path, title: str = "", x: str =
 
 
 def milestone_table(curves: list[Curve], level: float = 0.95) -> str:
-    """Markdown: per run, epochs done, epoch where EWMA reaches `level`, final and best success."""
-    lines = ["| run | epochs | epoch EWMA >= 95 % | final success | final EWMA | wall (min) |",
-             "|---|---|---|---|---|---|"]
+    """Markdown: per run, epochs done, the first epoch whose success (per epoch and EWMA) reaches
+    `level`, final success and EWMA, the mean of the last 10 epochs and the wall time."""
+    pct = f"{100 * level:g} %"
+    lines = [f"| run | epochs | first epoch >= {pct} | epoch EWMA >= {pct} | final success | "
+             "final EWMA | mean of last 10 | wall (min) |",
+             "|---|---|---|---|---|---|---|---|"]
     for c in curves:
-        hit = c.first_epoch_at(level)
-        lines.append(f"| {c.label} | {len(c.epochs)} | {hit if hit else 'not reached'} | "
-                     f"{c.success[-1]:.2f} | {c.ewma()[-1]:.3f} | {c.wall_s[-1] / 60:.1f} |")
+        raw, hit = c.first_raw_epoch_at(level), c.first_epoch_at(level)
+        lines.append(f"| {c.label} | {len(c.epochs)} | {raw if raw else 'not reached'} | "
+                     f"{hit if hit else 'not reached'} | {c.success[-1]:.2f} | "
+                     f"{c.ewma()[-1]:.3f} | {c.tail_mean():.3f} | {c.wall_s[-1] / 60:.1f} |")
     return "\n".join(lines) + "\n"
 
 

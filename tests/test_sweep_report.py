@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from dgail.evaluation import success_stats, trajectory_mse_cm2
+from dgail.report import Curve, milestone_table
 from dgail.sweep import ablation_grid, make_grid
 
 TINY_TRAIN = ["--", "--cycles", "1", "--n-envs", "2", "--updates", "2", "--batch-size", "16",
@@ -35,6 +36,21 @@ def test_trajectory_mse_is_squared_distance_in_cm2_averaged_over_steps():
     policy[0, 1:, 0] = 0.01  # 1 cm off in x at every step after the reset
     policy[0, 1:26, 1] = 0.02  # and 2 cm off in y for the first 25 steps
     assert trajectory_mse_cm2(policy, demo)[0] == pytest.approx(1 + 4 * 25 / 50)
+
+
+def test_milestones_give_the_first_epoch_per_epoch_and_smoothed():
+    success = np.array([0.0, 0.96, 0.5] + [1.0] * 30)
+    n = len(success)
+    curve = Curve(label="m s0", run=None, epochs=np.arange(n), episodes=100 * np.arange(1, n + 1),
+                  wall_s=60.0 * np.arange(1, n + 1), success=success, demo_success=None)
+    # EWMA (beta 0.9, started at epoch 1's value): 0, 0.096, 0.1364, then 1 - 0.8636 * 0.9^k
+    # after k epochs of 1.0, >= 0.95 first at k = 28, i.e. epoch 3 + 28 = 31
+    ewma = curve.ewma()
+    assert ewma[2] == pytest.approx(0.1364)
+    assert ewma[29] < 0.95 <= ewma[30]
+    row = milestone_table([curve]).splitlines()[2]
+    assert row == "| m s0 | 33 | 2 | 31 | 1.00 | " + f"{ewma[-1]:.3f}" + " | 1.000 | 33.0 |"
+    assert curve.tail_mean(32) == pytest.approx((0.96 + 0.5 + 30) / 32)
 
 
 def test_ablation_grid_is_the_papers():
