@@ -247,14 +247,29 @@ def plot_trajectories(evals: list[dict], out: Path, title: str, n: int = 3):
 
 
 def read_imitation_evals(run: Path) -> list[dict]:
+    """The run's `dgail eval --mse` results, the newest per checkpoint (best / last / ...) and
+    demonstration file: after a run is resumed and evaluated again, its older 'last' result
+    describes a checkpoint that no longer exists and would otherwise be averaged in."""
     import json
 
-    return [json.loads(p.read_text()) for p in sorted((run / "eval").glob("mse-*.json"))]
+    newest: dict[tuple[str, str], dict] = {}
+    for p in sorted((run / "eval").glob("mse-*.json"), key=lambda p: (p.stat().st_mtime, p.name)):
+        ev = json.loads(p.read_text())
+        key = (checkpoint_name(ev), str(ev.get("demos")))
+        old = newest.get(key)
+        if old is None or (ev.get("checkpoint_epoch") or -1) >= (old.get("checkpoint_epoch") or -1):
+            newest[key] = ev
+    return list(newest.values())
 
 
 def checkpoint_name(ev: dict) -> str:
     """'best' or 'last' for a run's checkpoint, else the policy file's name."""
     return Path(ev["policy"]).stem
+
+
+def _epochs(evs: list[dict]) -> str:
+    found = sorted({e["checkpoint_epoch"] for e in evs if e.get("checkpoint_epoch") is not None})
+    return ", ".join(map(str, found)) if found else "?"
 
 
 def imitation_table(rows: list[tuple[RunInfo, dict]]) -> tuple[str, list[list]]:
@@ -263,19 +278,19 @@ def imitation_table(rows: list[tuple[RunInfo, dict]]) -> tuple[str, list[list]]:
     groups: dict[tuple[str, str, str], list[dict]] = {}
     for info, ev in rows:
         groups.setdefault((info.task, info.setting, checkpoint_name(ev)), []).append(ev)
-    lines = ["| task | setting | checkpoint | runs | trajectory MSE (cm²) | "
+    lines = ["| task | setting | checkpoint | epochs trained | runs | trajectory MSE (cm²) | "
              "median task MSE (cm²) | completion time (steps) | success |",
-             "|---|---|---|---|---|---|---|---|"]
-    table = [["task", "setting", "checkpoint", "runs", "mse_cm2", "mse_cm2_median",
-              "completion_time", "success_rate"]]
+             "|---|---|---|---|---|---|---|---|---|"]
+    table = [["task", "setting", "checkpoint", "epochs_trained", "runs", "mse_cm2",
+              "mse_cm2_median", "completion_time", "success_rate"]]
     for (task, setting, ckpt), evs in sorted(groups.items()):
         mse = float(np.mean([e["mse_cm2"] for e in evs]))
         median = float(np.mean([e.get("mse_cm2_median", np.nan) for e in evs]))
         ct = float(np.mean([e["completion_time"] for e in evs]))
         sr = float(np.mean([e["success_rate"] for e in evs]))
-        lines.append(f"| {task} | {setting} | {ckpt} | {len(evs)} | {mse:.3f} | {median:.3f} | "
-                     f"{ct:.2f} | {100 * sr:.1f} % |")
-        table.append([task, setting, ckpt, len(evs), mse, median, ct, sr])
+        lines.append(f"| {task} | {setting} | {ckpt} | {_epochs(evs)} | {len(evs)} | {mse:.3f} | "
+                     f"{median:.3f} | {ct:.2f} | {100 * sr:.1f} % |")
+        table.append([task, setting, ckpt, _epochs(evs), len(evs), mse, median, ct, sr])
     return "\n".join(lines) + "\n", table
 
 

@@ -2,12 +2,14 @@
 
 import csv
 import json
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from dgail.evaluation import success_stats, trajectory_mse_cm2
-from dgail.report import Curve, milestone_table
+from dgail.report import Curve, imitation_table, milestone_table, read_imitation_evals
 from dgail.sweep import ablation_grid, make_grid
 
 TINY_TRAIN = ["--", "--cycles", "1", "--n-envs", "2", "--updates", "2", "--batch-size", "16",
@@ -51,6 +53,26 @@ def test_milestones_give_the_first_epoch_per_epoch_and_smoothed():
     row = milestone_table([curve]).splitlines()[2]
     assert row == "| m s0 | 33 | 2 | 31 | 1.00 | " + f"{ewma[-1]:.3f}" + " | 1.000 | 33.0 |"
     assert curve.tail_mean(32) == pytest.approx((0.96 + 0.5 + 30) / 32)
+
+
+def test_report_keeps_the_newest_imitation_result_of_a_checkpoint(tmp_path):
+    """A run evaluated at epoch 40, resumed to 100 and evaluated again: its 'last' row is the
+    epoch-100 result, not the mean of both."""
+    (tmp_path / "eval").mkdir()
+    def write(name, ckpt, epoch, mse):
+        doc = {"policy": f"run/checkpoints/{ckpt}.safetensors", "checkpoint_epoch": epoch,
+               "demos": "d.h5", "mse_cm2": mse, "mse_cm2_median": mse, "completion_time": 10.0,
+               "success_rate": 0.5}
+        (tmp_path / "eval" / name).write_text(json.dumps(doc))
+    write("mse-d-n500-last-e100.json", "last", 100, 1.0)   # sorts before the older file
+    write("mse-d-n500-last.json", "last", 40, 9.0)
+    write("mse-d-n500.json", "best", 31, 4.0)
+    evals = read_imitation_evals(tmp_path)
+    assert sorted((Path(e["policy"]).stem, e["checkpoint_epoch"]) for e in evals) == [
+        ("best", 31), ("last", 100)]
+    info = type("Info", (), {"task": "push", "setting": "ddpgfd"})()
+    md, _ = imitation_table([(info, e) for e in evals])
+    assert "| push | ddpgfd | last | 100 | 1 | 1.000 |" in md
 
 
 def test_ablation_grid_is_the_papers():
@@ -113,6 +135,6 @@ def test_sweep_runs_locally_and_on_ray_skips_done_jobs_and_report_writes_everyth
                  "fig5_trajectories_push.png"):
         assert (out / name).read_bytes()[:4] == b"\x89PNG", name
     table = (out / "imitation.md").read_text()
-    assert "| push | dgail z2=20 z3=1 | best | 2 |" in table
-    assert "| push | dgail z2=20 z3=1 | last | 1 |" in table
+    assert re.search(r"\| push \| dgail z2=20 z3=1 \| best \| [12](, 2)? \| 2 \|", table), table
+    assert "| push | dgail z2=20 z3=1 | last | 2 | 1 |" in table
     assert len((out / "curves.csv").read_text().splitlines()) == 1 + 2 * 2
