@@ -186,6 +186,12 @@ class PolicyCheckpoint:
         load_module(self.actor, tensors, "actor", self.path)
         self.actor.eval()
 
+    @property
+    def epoch(self) -> int | None:
+        """Epochs of training behind this checkpoint (its metadata's 'epoch'), if recorded."""
+        epoch = self.meta.get("epoch")
+        return int(epoch) if isinstance(epoch, (int, float)) else None
+
     @torch.no_grad()
     def act(self, obs, goal):
         import numpy as np

@@ -56,14 +56,8 @@ def evaluate_checkpoint(policy: str, episodes: int = 100, seed: int = 0, task: s
     with VecEnv(loaded.spec.task, min(n_envs, episodes), workers=workers) as venv:
         stats = evaluate_policy(venv, loaded, seeds)
     return {"task": loaded.spec.task, "policy": str(loaded.path),
-            "checkpoint_epoch": checkpoint_epoch(loaded), "seed": seed,
+            "checkpoint_epoch": loaded.epoch, "seed": seed,
             "seed_range": [int(seeds.min()), int(seeds.max())], **stats}
-
-
-def checkpoint_epoch(loaded) -> int | None:
-    """Epochs of training behind a loaded checkpoint (its metadata's 'epoch'), if recorded."""
-    epoch = loaded.meta.get("epoch")
-    return int(epoch) if isinstance(epoch, (int, float)) else None
 
 
 M_TO_CM = 100.0
@@ -114,7 +108,7 @@ def imitation_metrics(policy: str, demos, episodes: int = 500, n_envs: int = 20,
                     for i in range(min(keep_trajectories, n))]
     return {
         "task": loaded.spec.task, "policy": str(loaded.path),
-        "checkpoint_epoch": checkpoint_epoch(loaded), "demos": str(demos.path),
+        "checkpoint_epoch": loaded.epoch, "demos": str(demos.path),
         "episodes": int(n), "mse_cm2": float(mse.mean()), "mse_cm2_std": float(mse.std()),
         "mse_cm2_median": float(np.median(mse)),
         "completion_time": policy_stats["completion_time"],

@@ -252,13 +252,13 @@ def read_imitation_evals(run: Path) -> list[dict]:
     describes a checkpoint that no longer exists and would otherwise be averaged in."""
     import json
 
-    newest: dict[tuple[str, str], dict] = {}
-    for p in sorted((run / "eval").glob("mse-*.json"), key=lambda p: (p.stat().st_mtime, p.name)):
-        ev = json.loads(p.read_text())
-        key = (checkpoint_name(ev), str(ev.get("demos")))
-        old = newest.get(key)
-        if old is None or (ev.get("checkpoint_epoch") or -1) >= (old.get("checkpoint_epoch") or -1):
-            newest[key] = ev
+    def age(item: tuple[Path, dict]) -> tuple[int, float, str]:
+        path, ev = item
+        epoch = ev.get("checkpoint_epoch")
+        return (-1 if epoch is None else epoch, path.stat().st_mtime, path.name)
+
+    found = [(p, json.loads(p.read_text())) for p in (run / "eval").glob("mse-*.json")]
+    newest = {(checkpoint_name(ev), str(ev.get("demos"))): ev for _, ev in sorted(found, key=age)}
     return list(newest.values())
 
 
@@ -288,9 +288,10 @@ def imitation_table(rows: list[tuple[RunInfo, dict]]) -> tuple[str, list[list]]:
         median = float(np.mean([e.get("mse_cm2_median", np.nan) for e in evs]))
         ct = float(np.mean([e["completion_time"] for e in evs]))
         sr = float(np.mean([e["success_rate"] for e in evs]))
-        lines.append(f"| {task} | {setting} | {ckpt} | {_epochs(evs)} | {len(evs)} | {mse:.3f} | "
+        epochs = _epochs(evs)
+        lines.append(f"| {task} | {setting} | {ckpt} | {epochs} | {len(evs)} | {mse:.3f} | "
                      f"{median:.3f} | {ct:.2f} | {100 * sr:.1f} % |")
-        table.append([task, setting, ckpt, _epochs(evs), len(evs), mse, median, ct, sr])
+        table.append([task, setting, ckpt, epochs, len(evs), mse, median, ct, sr])
     return "\n".join(lines) + "\n", table
 
 
