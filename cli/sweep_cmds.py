@@ -22,10 +22,13 @@ def _list(text: Optional[str], cast=str):
 @user_errors
 def sweep(
     ctx: typer.Context,
-    preset: Optional[str] = typer.Option(
+    grid: Optional[str] = typer.Option(
         None, help="ablation (Tables 1-2: zeta2 x zeta3 for dgail), seeds (Exp. III: dgail, "
                    "ddpg-gail, ddpg-her x 4 seeds), methods (the paper's five) or demos "
                    "(Exp. IV: bc, dgail, ddpgfd x 10-10000 demos)."),
+    preset: Optional[str] = typer.Option(
+        None, help="The `dgail train --preset` of every job (paper). A grid's name here "
+                   "selects that grid, as --grid does."),
     methods: Optional[str] = typer.Option(None, help="Comma-separated methods."),
     tasks: str = typer.Option("push", help="Comma-separated tasks."),
     seeds: Optional[str] = typer.Option(None, help="Comma-separated seeds (default 0)."),
@@ -52,13 +55,21 @@ def sweep(
 
     from dgail.data import load_demos
     from dgail.errors import DgailError
-    from dgail.sweep import PRESETS, job_state, make_grid, run_sweep
+    from dgail.sweep import GRIDS, job_state, make_grid, run_sweep
     from cli.progress import builtin_demos
-    from dgail.train import get_method
+    from dgail.train import PRESETS, get_method
 
-    base = PRESETS.get(preset, {}) if preset else {}
-    if preset and preset not in PRESETS:
-        raise DgailError(f"unknown preset {preset!r}; choose one of {', '.join(PRESETS)}")
+    if preset in GRIDS:  # the grids' first spelling
+        if grid is not None:
+            raise DgailError(f"--preset {preset} names a grid: give it with --grid, not "
+                             f"beside --grid {grid}")
+        grid, preset = preset, None
+    if preset is not None and preset not in PRESETS:
+        raise DgailError(f"unknown preset {preset!r}: training presets are {', '.join(PRESETS)}"
+                         f"; grids (--grid) are {', '.join(GRIDS)}")
+    if grid is not None and grid not in GRIDS:
+        raise DgailError(f"unknown grid {grid!r}; choose one of {', '.join(GRIDS)}")
+    base = GRIDS.get(grid, {}) if grid else {}
     method_list = _list(methods) or base.get("methods") or ["dgail"]
     task_list = _list(tasks) or ["push"]
     seed_list = _list(seeds, int) or base.get("seeds") or [0]
@@ -66,7 +77,7 @@ def sweep(
     if zeta2 or zeta3:
         zetas = list(itertools.product(_list(zeta2, float) or [20.0], _list(zeta3, float) or [1.0]))
     counts = _list(num_demos, int) or base.get("num_demos")
-    jobs = make_grid(method_list, task_list, seed_list, zetas, counts)
+    jobs = make_grid(method_list, task_list, seed_list, zetas, counts, preset)
 
     demo_paths: dict[str, str] = {}
     if any(get_method(j.method).needs_demos for j in jobs) and not dry_run:

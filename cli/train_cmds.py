@@ -30,6 +30,10 @@ def train(
         None, help="Epochs of 100 episodes (n-envs x cycles); default 50, or with --resume the "
                    "run's own total (give more to extend it)."),
     seed: int = typer.Option(0),
+    preset: Optional[str] = typer.Option(
+        None, help="'paper': the paper's settings (section 4.2, eqs. 12-16) and the HER "
+                   "baselines' schedule where it is silent (docs/methods.md); options given "
+                   "beside it override it."),
     zeta1: Optional[float] = _opt("Weight of -Q in the actor loss (dgail: 1)."),
     zeta2: Optional[float] = _opt("Weight of the IM loss -log D(s, mu(s)) (dgail: 20)."),
     zeta3: Optional[float] = _opt("Weight of the action loss (dgail: 1)."),
@@ -93,11 +97,11 @@ def train(
 ):
     """Learn a task: DGAIL from demonstrations (never the env's reward) or a baseline."""
     from dgail.data import load_demos
-    from dgail.train import build_config, get_method
+    from dgail.train import build_config, get_method, preset_settings
     from dgail.train import train as train_method
 
     options = {k: v for k, v in ctx.params.items()
-               if k not in ("method", "demos", "env", "out", "run_dir", "resume")}
+               if k not in ("method", "demos", "env", "out", "run_dir", "resume", "preset")}
     if resume is not None:
         from dgail.runs import RunDir
 
@@ -110,7 +114,10 @@ def train(
             options["epochs"] = saved["loop"]["epochs"]
     spec = get_method(method)
     if spec.needs_demos and demos is None:
-        demos = builtin_demos(console, env or "push", num_demos)
+        wanted = num_demos
+        if wanted is None and preset is not None:
+            wanted = preset_settings(preset, method).get("num_demos")
+        demos = builtin_demos(console, env or "push", wanted)
     task = env or (load_demos(demos, max_episodes=1).task if demos is not None else "push")
     if options.get("matmul_dtype") in (None, "auto") and "matmul_dtype" in spec.options:
         from dgail.offpolicy import best_matmul_dtype
@@ -118,7 +125,8 @@ def train(
         options["matmul_dtype"] = best_matmul_dtype()
     elif options.get("matmul_dtype") == "auto":
         options["matmul_dtype"] = None
-    config = build_config(method, task, options, demos=str(demos) if demos else None)
+    config = build_config(method, task, options, demos=str(demos) if demos else None,
+                          preset=preset)
     cycles_per_epoch = (saved["loop"]["cycles_per_epoch"] if resume is not None
                         else config.loop.cycles_per_epoch)
     with epoch_progress(console, cycles_per_epoch, f"{method} {task}") as callbacks:

@@ -2,7 +2,7 @@
 locally or on Ray.
 
 Each job is one `dgail train` run in a fixed directory `<root>/<method>/<task>/<tag>-s<seed>`
-(tag: the zeta values and n<num_demos>, or 'default'), optionally followed by `dgail eval` of its
+(tag: the training preset, the zeta values and n<num_demos>, or 'default'), optionally followed by `dgail eval` of its
 last checkpoint on held-out tasks; so a second call finds what is done (metrics.csv holds all
 epochs: skipped), what was interrupted (resumed with --resume) and what is new. Jobs run as
 `python -m dgail train ...` subprocesses: locally, up to `parallel` at once (one torch/OpenMP
@@ -33,10 +33,13 @@ class Job:
     seed: int
     zetas: tuple[tuple[str, float], ...] = ()
     num_demos: int | None = None
+    preset: str | None = None
+    """The `dgail train --preset` of the job (None: the method's defaults)."""
 
     @property
     def tag(self) -> str:
-        parts = [f"{k}={v:g}" for k, v in self.zetas]
+        parts = [self.preset] if self.preset else []
+        parts += [f"{k}={v:g}" for k, v in self.zetas]
         if self.num_demos is not None:
             parts.append(f"n{self.num_demos}")
         return "-".join(parts) or "default"
@@ -55,7 +58,7 @@ def ablation_grid(zeta2s=(50, 20, 10, 5, 1, 0.5, 0), zeta3s=(10, 5, 1, 0.5, 0)):
     return list(dict.fromkeys(pairs))
 
 
-PRESETS = {
+GRIDS = {
     "ablation": {"methods": ["dgail"], "zetas": ablation_grid()},
     "seeds": {"methods": ["dgail", "ddpg-gail", "ddpg-her"], "seeds": [0, 1, 2, 3]},
     "methods": {"methods": ["dgail", "ddpg-her", "ddpgfd", "ddpg-gail", "sgail"]},
@@ -65,9 +68,10 @@ PRESETS = {
 
 def make_grid(methods: Sequence[str], tasks: Sequence[str], seeds: Sequence[int],
               zetas: Sequence[tuple[float, float]] | None = None,
-              num_demos: Sequence[int] | None = None) -> list[Job]:
+              num_demos: Sequence[int] | None = None, preset: str | None = None) -> list[Job]:
     """Every combination; zeta settings apply to methods that have them (dgail), numbers of
-    demonstrations to the methods that learn from demonstrations."""
+    demonstrations to the methods that learn from demonstrations; every job trains with
+    `preset` (a `dgail train --preset`)."""
     from dgail.train import get_method
 
     jobs = []
@@ -80,7 +84,7 @@ def make_grid(methods: Sequence[str], tasks: Sequence[str], seeds: Sequence[int]
             for seed in seeds:
                 for z in settings:
                     for n in counts:
-                        jobs.append(Job(method, task, int(seed), z, n))
+                        jobs.append(Job(method, task, int(seed), z, n, preset))
     return list(dict.fromkeys(jobs))
 
 
@@ -110,6 +114,8 @@ def job_argv(job: Job, root: Path, epochs: int, demos: dict[str, str],
         return ["train", "--resume", str(run), "--epochs", str(epochs)]
     argv = ["train", "--method", job.method, "--env", job.task, "--seed", str(job.seed),
             "--epochs", str(epochs), "--run-dir", str(run), *extra]
+    if job.preset is not None:
+        argv += ["--preset", job.preset]
     for key, value in job.zetas:
         argv += [f"--{key}", f"{value:g}"]
     if get_method(job.method).needs_demos:

@@ -152,6 +152,57 @@ def _her_default(cls):
                        batch_size=256)
 
 
+PAPER_WORKERS = 2
+"""k of `--preset paper`: the paper's "epoch of 100 episodes" read as the OpenAI-baselines HER
+logger's per-worker count with k workers, i.e. k x 100 episodes per epoch and every update on
+k x 256 samples per buffer (k workers' gradients averaged). k is fixed by reproducing the
+paper's DDPG+HER curve (docs/methods.md, "--preset paper"); every method uses the same k."""
+
+PAPER_DEMOS = 1000
+"""Demonstrations under `--preset paper` (the paper does not say how many it used)."""
+
+
+def paper_settings(method: str, k: int = PAPER_WORKERS) -> dict[str, Any]:
+    """Config field -> value of `--preset paper` for `method`: the paper's section 4.2,
+    Algorithm 1 and eqs. (12)-(16) where they state a value, the OpenAI-baselines HER schedule
+    (baselines/her/experiment/config.py) where they do not; docs/methods.md lists each with
+    its source."""
+    loop = {  # baselines: n_cycles 50, buffer 1e6 transitions, norm_clip 5; paper: Adam, gamma
+        "loop.cycles_per_epoch": 50, "loop.buffer_episodes": 20_000,
+        "loop.ddpg.gamma": 0.98, "loop.ddpg.lr_actor": 1e-3, "loop.ddpg.lr_critic": 1e-3,
+        "loop.ddpg.adam_betas": (0.9, 0.99), "loop.ddpg.polyak": 0.95,
+        "loop.ddpg.norm_clip": 5.0, "loop.ddpg.clip_obs": 200.0,
+        "loop.ddpg.input_frame": "absolute",
+    }
+    # baselines: rollout_batch_size 2 episodes per worker per cycle, n_batches 40 of 256
+    offpolicy = {**loop, "loop.n_envs": 2 * k, "updates_per_cycle": 40, "batch_size": 256 * k}
+    her = {**offpolicy, "rollouts_per_cycle": 1, "her_k": 4, "noise_eps": 0.2,
+           "random_eps": 0.3, "action_l2": 1.0}
+    gail = {  # eq. (16) on the exploration pairs, no BC term, no pretraining; D lr 2e-3
+        **offpolicy, "zeta1": 1.0, "zeta2": 20.0, "zeta3": 1.0, "actor_on_demos": False,
+        "im_rows": "all", "action_loss_mean": "policy", "bc_weight": 0.0,
+        "pretrain_steps": 0, "target_updates": "cycle", "demo_ratio": 1.0,
+        "reward_action": "policy", "disc.reward_form": "d", "disc.lr": 2e-3,
+        "disc_updates": 1, "noise_eps": 0.2, "random_eps": 0.0, "demo_relabel": 0.0,
+        "gen_relabel": 0.0, "num_demos": PAPER_DEMOS,
+    }
+    return {
+        "dgail": gail,
+        "ddpg-gail": gail,
+        "ddpg-her": her,
+        "ddpgfd": {**her, "demo_ratio": 1.0, "bc_weight": 0.0, "num_demos": PAPER_DEMOS},
+        # PPO's own schedule; k rollouts of 10 envs x 500 steps = k x 100 episodes per epoch
+        "sgail": {**loop, "loop.n_envs": 10, "n_steps": 500, "loop.cycles_per_epoch": k,
+                  "disc.lr": 2e-3, "num_demos": PAPER_DEMOS},
+        # not in the paper: as many actor steps per epoch as the off-policy methods make
+        "bc": {**offpolicy, "num_demos": PAPER_DEMOS},
+    }[method]
+
+
+PRESETS = {"paper": paper_settings}
+"""`dgail train --preset NAME`: method -> config field values, applied before the options."""
+
+
 def _methods() -> dict[str, Method]:
     from dgail.algos.bc import BC
     from dgail.algos.ddpg_gail import DDPGGAIL, ddpg_gail_config
@@ -194,11 +245,25 @@ def _set_path(config, path: str, value):
     return dataclasses.replace(config, **{head: value})
 
 
-def build_config(method: str, task: str, options: dict[str, Any], demos: str | None = None):
-    """The method's default config for `task`, with `options` (None values ignored) applied.
-    An option the method does not have is an error that names the method's options."""
+def preset_settings(preset: str, method: str) -> dict[str, Any]:
+    """Config field -> value of `preset` for `method` (an unknown preset is a user error)."""
+    if preset not in PRESETS:
+        raise DgailError(f"unknown preset {preset!r}; choose one of {', '.join(PRESETS)}")
+    get_method(method)
+    return PRESETS[preset](method)
+
+
+def build_config(method: str, task: str, options: dict[str, Any], demos: str | None = None,
+                 preset: str | None = None):
+    """The method's default config for `task` (or its `preset`'s, see PRESETS), with `options`
+    (None values ignored) applied on top. An option the method does not have is an error that
+    names the method's options."""
     spec = get_method(method)
     config = _set_path(spec.default_config(), "loop.task", task)
+    if preset is not None:
+        for path, value in preset_settings(preset, method).items():
+            config = _set_path(config, path, value)
+        config = _set_path(config, "loop.preset", preset)
     given = {k: v for k, v in options.items() if v is not None}
     wrong = sorted(set(given) - set(spec.options))
     if wrong:

@@ -47,6 +47,9 @@ class LoopConfig:
     """Also keep the policy of every N-th epoch (checkpoints/epoch-<row>.safetensors, named by
     its metrics row; 0: none) to pick from later on validation tasks."""
     device: str = "cpu"
+    preset: str | None = None
+    """The `dgail train --preset` the config was built from (None: the method's defaults); for
+    the record: the fields themselves hold every value."""
     ddpg: DDPGConfig = field(default_factory=DDPGConfig)
 
     def __post_init__(self):
