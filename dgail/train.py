@@ -183,6 +183,7 @@ def paper_settings(method: str, k: int = PAPER_WORKERS) -> dict[str, Any]:
         "im_rows": "all", "action_loss_mean": "policy", "bc_weight": 0.0,
         "pretrain_steps": 0, "target_updates": "cycle", "demo_ratio": 1.0,
         "reward_action": "policy", "disc.reward_form": "d", "disc.lr": 2e-3,
+        "disc.adam_betas": (0.9, 0.99),
         "disc_updates": 1, "noise_eps": 0.2, "random_eps": 0.0, "demo_relabel": 0.0,
         "gen_relabel": 0.0, "num_demos": PAPER_DEMOS,
     }

@@ -1,0 +1,130 @@
+"""`--preset paper`: the paper's settings (section 4.2, Algorithm 1, eq. 16) and the HER baselines'
+schedule with k workers, read back from a real run's config.json and counted in a real epoch."""
+
+import json
+
+import pytest
+
+import dgail.train as train_mod
+from dgail.offpolicy import DDPG
+from dgail.sweep import Job, job_argv, make_grid
+from dgail.train import PAPER_WORKERS, build_config, paper_settings
+
+K = PAPER_WORKERS
+
+
+@pytest.fixture
+def small_paper_preset(monkeypatch):
+    """The paper preset with 16-unit networks: the schedule is the preset's, the arithmetic small."""
+    def small(method):
+        settings = {**paper_settings(method), "loop.ddpg.hidden": (16,)}
+        if "disc.lr" in settings:
+            settings["disc.hidden"] = (16,)
+        return settings
+
+    monkeypatch.setitem(train_mod.PRESETS, "paper", small)
+
+
+@pytest.fixture
+def counted(monkeypatch):
+    """Counts of DDPG updates (with the critic's batch size) and soft target updates."""
+    counts = {"updates": 0, "rows": [], "soft": 0}
+    update, soft = DDPG.update, DDPG.soft_update
+
+    def counting_update(self, batch, *args, **kwargs):
+        counts["updates"] += 1
+        counts["rows"].append(len(batch["x"]))
+        return update(self, batch, *args, **kwargs)
+
+    def counting_soft(self):
+        counts["soft"] += 1
+        return soft(self)
+
+    monkeypatch.setattr(DDPG, "update", counting_update)
+    monkeypatch.setattr(DDPG, "soft_update", counting_soft)
+    return counts
+
+
+@pytest.mark.slow
+def test_one_paper_epoch_of_dgail_is_the_papers_settings_and_k_workers_schedule(
+        tmp_path, demo_file, cli, small_paper_preset, counted):
+    run = tmp_path / "run"
+    result = cli("train", "--method", "dgail", "--preset", "paper", "--demos", demo_file,
+                 "--num-demos", "6", "--zeta3", "0.5", "--epochs", "1", "--test-episodes", "2",
+                 "--workers", "0", "--run-dir", run)
+    assert result.exit_code == 0, result.output
+    config = json.loads((run / "config.json").read_text())
+    # the paper's section 4.2 and eq. (16), as published
+    ddpg = config["loop"]["ddpg"]
+    assert (ddpg["lr_actor"], ddpg["lr_critic"], config["disc"]["lr"]) == (1e-3, 1e-3, 2e-3)
+    assert ddpg["adam_betas"] == [0.9, 0.99] and ddpg["gamma"] == 0.98
+    assert (config["zeta1"], config["zeta2"]) == (1.0, 20.0)
+    assert config["zeta3"] == 0.5  # given beside the preset: the option wins
+    assert config["num_demos"] == 6
+    assert config["actor_on_demos"] is False and config["action_loss_mean"] == "policy"
+    assert config["bc_weight"] == 0 and config["pretrain_steps"] == 0
+    assert config["demo_ratio"] == 1.0 and config["disc"]["reward_form"] == "d"
+    assert config["loop"]["preset"] == "paper"
+    # the HER baselines' schedule with k workers
+    assert config["loop"]["ddpg"]["polyak"] == 0.95 and config["loop"]["ddpg"]["norm_clip"] == 5
+    metrics = (run / "metrics.csv").read_text().splitlines()
+    episodes = int(dict(zip(metrics[0].split(","), metrics[1].split(",")))["episodes"])
+    assert episodes == K * 100
+    assert counted["updates"] == 50 * 40 == 2000
+    assert set(counted["rows"]) == {2 * K * 256}  # k x 256 exploration + as many demo pairs
+    assert counted["soft"] == 50
+
+
+@pytest.mark.slow
+def test_one_paper_epoch_of_ddpg_her_is_the_baselines_schedule(tmp_path, cli,
+                                                               small_paper_preset, counted):
+    run = tmp_path / "run"
+    result = cli("train", "--method", "ddpg-her", "--preset", "paper", "--env", "push",
+                 "--epochs", "1", "--test-episodes", "2", "--workers", "0", "--run-dir", run)
+    assert result.exit_code == 0, result.output
+    config = json.loads((run / "config.json").read_text())
+    assert (config["noise_eps"], config["random_eps"], config["her_k"]) == (0.2, 0.3, 4)
+    assert config["loop"]["buffer_episodes"] * 50 == 10 ** 6
+    metrics = (run / "metrics.csv").read_text().splitlines()
+    assert int(dict(zip(metrics[0].split(","), metrics[1].split(",")))["episodes"]) == K * 100
+    assert counted["updates"] == 2000 and set(counted["rows"]) == {K * 256}
+    assert counted["soft"] == 50
+
+
+def test_every_method_has_the_preset_and_the_same_episodes_per_epoch():
+    for method in train_mod.METHOD_NAMES:
+        config = build_config(method, "push", {}, demos="demos.h5", preset="paper")
+        assert config.loop.preset == "paper"
+        if method == "sgail":
+            per_epoch = config.loop.n_envs * config.n_steps // 50 * config.loop.cycles_per_epoch
+        elif method == "bc":
+            per_epoch = K * 100  # no env interaction, but the same actor steps per epoch
+            assert config.updates_per_cycle * config.loop.cycles_per_epoch == 2000
+        else:
+            per_epoch = config.loop.n_envs * config.loop.cycles_per_epoch * getattr(
+                config, "rollouts_per_cycle", 1)
+        assert per_epoch == K * 100, method
+    gail = build_config("ddpg-gail", "push", {}, demos="demos.h5", preset="paper")
+    assert (gail.zeta2, gail.zeta3) == (0.0, 0.0)  # DDPG-GAIL stays itself under the preset
+
+
+def test_an_unknown_preset_is_refused(cli, demo_file):
+    result = cli("train", "--preset", "nope", "--demos", demo_file)
+    assert result.exit_code == 2 and "unknown preset 'nope'" in result.output
+    assert "paper" in result.output
+
+
+def test_sweep_passes_the_preset_to_every_job_and_keeps_the_grids_first_spelling(tmp_path, cli):
+    jobs = make_grid(["ddpg-her"], ["push"], [0, 1], preset="paper")
+    assert [j.name for j in jobs] == ["ddpg-her/push/paper-s0", "ddpg-her/push/paper-s1"]
+    argv = job_argv(jobs[0], tmp_path, 3, {})
+    assert argv[argv.index("--preset") + 1] == "paper"
+    assert "--preset" not in job_argv(Job("ddpg-her", "push", 0), tmp_path, 3, {})
+    for spelling in ("--grid", "--preset"):  # a grid's name after --preset still selects it
+        result = cli("sweep", spelling, "seeds", "--dry-run", "--out", tmp_path)
+        assert result.exit_code == 0, result.output
+        assert "12 jobs" in result.output and "ddpg-gail/push/default-s3" in result.output
+    result = cli("sweep", "--grid", "seeds", "--preset", "paper", "--dry-run", "--out", tmp_path)
+    assert result.exit_code == 0 and "dgail/push/paper-s3" in result.output
+    result = cli("sweep", "--preset", "nope", "--dry-run")
+    assert result.exit_code == 2 and "--grid" in result.output
