@@ -10,7 +10,7 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from cli.main import console, demos_app, err_console, user_errors
+from cli.app import console, demos_app, err_console, user_errors
 from cli.progress import RecordProgress
 
 
@@ -78,33 +78,26 @@ def demos_info(path: Path = typer.Argument(..., help="An .h5 file or a LeRobot d
 def print_info(path: Path) -> None:
     from dgail.data import load_demos
 
-    demos = load_demos(path)
-    first = np.array([_first(s) for s in demos.is_success])
+    info = load_demos(path).summary()
     table = Table(title=str(path), show_header=False)
     table.add_column("key", style="bold")
     table.add_column("value")
-    a = demos.attrs
+    steps = info["mean_steps_to_success"]
     rows = [
-        ("task", f"{demos.task} ({a.get('env_id')})"),
-        ("episodes", str(demos.n_episodes)),
-        ("steps", str(demos.actions.shape[0] * demos.actions.shape[1])),
-        ("success rate", f"{100 * demos.success_rate:.2f} % (final step)"),
-        ("mean steps to success", f"{first[first > 0].mean():.2f}" if (first > 0).any() else "n/a"),
-        ("action min", np.array2string(demos.actions.min(axis=(0, 1)), precision=3)),
-        ("action max", np.array2string(demos.actions.max(axis=(0, 1)), precision=3)),
-        ("expert", str(a.get("expert", {}).get("name") if isinstance(a.get("expert"), dict)
-                       else a.get("expert"))),
-        ("record seed", str(a.get("record_seed"))),
-        ("created", str(a.get("created"))),
+        ("task", f"{info['task']} ({info['env_id']})"),
+        ("episodes", str(info["episodes"])),
+        ("steps", str(info["steps"])),
+        ("success rate", f"{100 * info['success_rate']:.2f} % (final step)"),
+        ("mean steps to success", "n/a" if steps is None else f"{steps:.2f}"),
+        ("action min", np.array2string(np.array(info["action_min"]), precision=3)),
+        ("action max", np.array2string(np.array(info["action_max"]), precision=3)),
+        ("expert", str(info["expert"])),
+        ("record seed", str(info["record_seed"])),
+        ("created", str(info["created"])),
     ]
     for key, value in rows:
         table.add_row(key, value)
     console.print(table)
-
-
-def _first(is_success) -> int:
-    hits = np.flatnonzero(is_success > 0.5)
-    return int(hits[0] + 1) if len(hits) else -1
 
 
 @demos_app.command("validate")

@@ -7,7 +7,7 @@ from typing import List
 
 import typer
 
-from cli.main import app, console, user_errors
+from cli.app import app, console, user_errors
 
 
 @app.command("report")

@@ -10,7 +10,7 @@ from typing import Optional
 
 import typer
 
-from cli.main import app, console, user_errors
+from cli.app import app, console, user_errors
 
 
 def _list(text: Optional[str], cast=str):

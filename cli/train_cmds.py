@@ -7,7 +7,8 @@ from typing import Optional
 
 import typer
 
-from cli.main import app, console, invoked_command, user_errors, write_json_out
+from cli.app import (app, console, invoked_command, print_eval_table, user_errors,
+                     write_json_out)
 from cli.progress import builtin_demos, epoch_progress, print_run_summary
 
 
@@ -97,38 +98,32 @@ def train(
 ):
     """Learn a task: DGAIL from demonstrations (never the env's reward) or a baseline."""
     from dgail.data import load_demos
-    from dgail.train import build_config, get_method, preset_settings
+    from dgail.train import build_config, get_method, preset_settings, resume_plan
     from dgail.train import train as train_method
 
-    options = {k: v for k, v in ctx.params.items()
-               if k not in ("method", "demos", "env", "out", "run_dir", "resume", "preset")}
-    if resume is not None:
-        from dgail.runs import RunDir
+    if resume is not None:  # the run's own config; only --epochs (a new total) applies
+        method, config, saved_demos = resume_plan(resume, epochs)
+        if demos is None and saved_demos:
+            demos = Path(saved_demos)
+    else:
+        options = {k: v for k, v in ctx.params.items()
+                   if k not in ("method", "demos", "env", "out", "run_dir", "resume", "preset")}
+        spec = get_method(method)
+        if spec.needs_demos and demos is None:
+            wanted = num_demos
+            if wanted is None and preset is not None:
+                wanted = preset_settings(preset, method).get("num_demos")
+            demos = builtin_demos(console, env or "push", wanted)
+        task = env or (load_demos(demos, max_episodes=1).task if demos is not None else "push")
+        if options.get("matmul_dtype") in (None, "auto") and "matmul_dtype" in spec.options:
+            from dgail.offpolicy import best_matmul_dtype
 
-        saved = RunDir.open(resume).config()
-        method = saved.get("method", "dgail")
-        if demos is None and saved.get("demos"):
-            demos = Path(saved["demos"])
-        env = saved["loop"]["task"]
-        if epochs is None:
-            options["epochs"] = saved["loop"]["epochs"]
-    spec = get_method(method)
-    if spec.needs_demos and demos is None:
-        wanted = num_demos
-        if wanted is None and preset is not None:
-            wanted = preset_settings(preset, method).get("num_demos")
-        demos = builtin_demos(console, env or "push", wanted)
-    task = env or (load_demos(demos, max_episodes=1).task if demos is not None else "push")
-    if options.get("matmul_dtype") in (None, "auto") and "matmul_dtype" in spec.options:
-        from dgail.offpolicy import best_matmul_dtype
-
-        options["matmul_dtype"] = best_matmul_dtype()
-    elif options.get("matmul_dtype") == "auto":
-        options["matmul_dtype"] = None
-    config = build_config(method, task, options, demos=str(demos) if demos else None,
-                          preset=preset)
-    cycles_per_epoch = (saved["loop"]["cycles_per_epoch"] if resume is not None
-                        else config.loop.cycles_per_epoch)
+            options["matmul_dtype"] = best_matmul_dtype()
+        elif options.get("matmul_dtype") == "auto":
+            options["matmul_dtype"] = None
+        config = build_config(method, task, options, demos=str(demos) if demos else None,
+                              preset=preset)
+    cycles_per_epoch, task = config.loop.cycles_per_epoch, config.loop.task
     with epoch_progress(console, cycles_per_epoch, f"{method} {task}") as callbacks:
         run, rows = train_method(method, config, demos, out=out, run_dir=run_dir, resume=resume,
                                  callbacks=callbacks, command=invoked_command(ctx))
@@ -159,7 +154,6 @@ def evaluate(
                              "RUN/eval/mse-<demos>-n<episodes>[-last].json)."),
 ):
     """Success rate of a trained policy on held-out tasks; with --mse, imitation quality."""
-    from cli.expert_cmds import print_eval_table
     from dgail.errors import DgailError
 
     policy = policy or policy_arg
@@ -194,8 +188,9 @@ def evaluate(
     result = imitation_metrics(policy, data, episodes, n_envs=n_envs, workers=workers)
     print_imitation_table(result)
     if json_out is None and run_dir is not None:
-        suffix = "" if checkpoint in (None, "best") else "-" + Path(policy).stem
-        json_out = run_dir / "eval" / f"mse-{Path(demos).stem}-n{result['episodes']}{suffix}.json"
+        from dgail.evaluation import mse_json_path
+
+        json_out = mse_json_path(run_dir, demos, result["episodes"], checkpoint, policy)
     write_json_out(result, json_out)
 
 
@@ -247,7 +242,3 @@ def print_imitation_table(result: dict) -> None:
     console.print(table)
     console.print(f"policy: {result['policy']}  (a task never completed counts as 50 steps)")
 
-
-from cli.expert_cmds import export_policy  # noqa: E402
-
-app.command("export")(export_policy)  # the same command as `dgail expert export`

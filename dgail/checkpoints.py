@@ -129,6 +129,21 @@ def builtin_policy(name: str) -> Path:
     return path
 
 
+def builtin_expert_path(task: str) -> Path:
+    """The shipped DDPG+HER expert for `task` (dgail/builtin/expert-<task>.safetensors)."""
+    from dgail.envs import env_id
+
+    env_id(task)  # an unknown task is refused by name
+    return builtin_policy(f"expert-{task}")
+
+
+def load_expert(task: str, expert: str = "builtin") -> "PolicyCheckpoint":
+    """The builtin expert for `task`, or a checkpoint/run directory at path `expert`."""
+    if expert == "builtin":
+        return PolicyCheckpoint(builtin_expert_path(task), task)
+    return PolicyCheckpoint(resolve_policy_path(expert), task)
+
+
 RUN_CHECKPOINTS = ("best", "last")
 
 

@@ -73,6 +73,15 @@ def heldout_json_path(run_dir, checkpoint: str | None, episodes: int, seed: int)
     return Path(run_dir) / "eval" / f"heldout-{checkpoint or 'best'}-n{episodes}-s{seed}.json"
 
 
+def mse_json_path(run_dir, demos, episodes: int, checkpoint: str | None, policy):
+    """Where `dgail eval RUN --mse` keeps a run's imitation result (read back by `dgail report`):
+    RUN/eval/mse-<demos stem>-n<episodes>[-<checkpoint stem>].json, no suffix for the best."""
+    from pathlib import Path
+
+    suffix = "" if checkpoint in (None, "best") else "-" + Path(policy).stem
+    return Path(run_dir) / "eval" / f"mse-{Path(demos).stem}-n{episodes}{suffix}.json"
+
+
 M_TO_CM = 100.0
 
 

@@ -27,9 +27,9 @@ def default_demos_path(task: str, n: int = DEFAULT_NUM_DEMOS, seed: int = 0) -> 
     """Where `default_demos` caches them (the name holds the expert's checksum, so a newer
     shipped expert records afresh)."""
     from dgail.data.record import sha256
-    from dgail.expert import builtin_path
+    from dgail.checkpoints import builtin_expert_path
 
-    expert = sha256(builtin_path(task))[:12]
+    expert = sha256(builtin_expert_path(task))[:12]
     return demo_cache_dir() / f"{task}-builtin-{expert}-n{n}-s{seed}.h5"
 
 
@@ -276,6 +276,21 @@ def build_config(method: str, task: str, options: dict[str, Any], demos: str | N
     if spec.needs_demos:
         config = dataclasses.replace(config, demos=demos)
     return spec.finalize(config)
+
+
+def resume_plan(resume: str | Path, epochs: int | None = None):
+    """(method, config, demos) to continue run `resume`: its saved config (with `epochs`, if
+    given, as the new total) and the demonstrations it was trained on."""
+    from dgail.runs import RunDir
+    from dgail.training import resumed_config
+
+    doc = RunDir.open(resume).config()
+    method = doc.get("method", "dgail")
+    if method == "expert":
+        raise DgailError(f"{resume}: an expert's run; continue it with "
+                         f"`dgail expert train --resume {resume}`")
+    spec = get_method(method)
+    return method, resumed_config(resume, type(spec.default_config()), epochs), doc.get("demos")
 
 
 def train(method: str, config, demos: str | Path | None = None, out: str | Path = "runs",

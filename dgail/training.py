@@ -281,6 +281,15 @@ def _concat(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
+def resumed_config(resume: str | Path, config_cls, epochs: int | None = None):
+    """The saved config of run `resume` as `config_cls`, with `epochs` (if given) as its new
+    total: what `--resume` continues (nothing else of a run's config changes; see `fork`)."""
+    from dataclasses import replace
+
+    saved = from_dict(config_cls, RunDir.open(resume).config())
+    return saved if epochs is None else replace(saved, loop=replace(saved.loop, epochs=epochs))
+
+
 def launch(make_trainer: Callable[[Any, RunDir], Trainer], config, method: str,
            out: str | Path = "runs", run_dir: str | Path | None = None,
            resume: str | Path | None = None, callbacks: Callbacks = Callbacks(),
@@ -288,13 +297,10 @@ def launch(make_trainer: Callable[[Any, RunDir], Trainer], config, method: str,
     """Create (or reopen with `resume`) a run directory and train; returns (run, metrics rows).
 
     On resume the saved config is used, except that `epochs` may be raised to train longer."""
-    from dataclasses import replace
-
     if resume is not None:
         run = RunDir.open(resume)
-        saved = from_dict(type(config), run.config())
-        epochs = max(config.loop.epochs, saved.loop.epochs)
-        config = replace(saved, loop=replace(saved.loop, epochs=epochs))
+        saved = resumed_config(resume, type(config))
+        config = resumed_config(resume, type(config), max(config.loop.epochs, saved.loop.epochs))
         trainer = make_trainer(config, run)
         if run.last_ckpt.exists():
             trainer.resume()

@@ -15,7 +15,7 @@ import pytest
 from dgail.data import load_demos, read_demos, validate_demos
 from dgail.envs import make_env, task_seeds
 from dgail.errors import DgailError
-from dgail.expert import load_expert
+from dgail.checkpoints import load_expert
 
 
 @pytest.fixture(scope="module")
@@ -157,12 +157,28 @@ def test_sigkill_mid_recording_keeps_completed_episodes_and_resumes(tmp_path):
 
 def test_default_demos_are_recorded_once_and_keyed_by_the_expert(tmp_path, monkeypatch):
     from dgail.data.record import sha256
-    from dgail.expert import builtin_path
+    from dgail.checkpoints import builtin_expert_path
     from dgail.train import default_demos
 
     monkeypatch.setenv("DGAIL_CACHE", str(tmp_path))
     path = default_demos("push", n=3)
-    assert sha256(builtin_path("push"))[:12] in path.name and path.parent == tmp_path / "demos"
+    assert sha256(builtin_expert_path("push"))[:12] in path.name and path.parent == tmp_path / "demos"
     stamp = path.stat().st_mtime_ns
     assert default_demos("push", n=3) == path and path.stat().st_mtime_ns == stamp
     assert read_demos(path).n_episodes == 3
+
+
+def test_the_data_layer_loads_no_trainer():
+    """Recording and reading demonstrations needs the envs and a policy file, never the
+    training stack (no import runs upward: data -> expert -> training)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, dgail.data.record, dgail.data.lerobot; "
+            "print(' '.join(m for m in sys.modules if m.startswith('dgail')))")
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            check=True).stdout.split()
+    assert "dgail.data.record" in loaded
+    for trainer in ("dgail.training", "dgail.offpolicy", "dgail.expert", "dgail.train",
+                    "dgail.algos", "dgail.discriminator"):
+        assert trainer not in loaded

@@ -38,6 +38,12 @@ REQUIRED_FILE_ATTRS = ("format_version", "task", "env_id", "episodes", "steps", 
 REQUIRED_EPISODE_ATTRS = ("seed", "success", "first_success_step")
 
 
+def _first_success(is_success: np.ndarray) -> int:
+    """1-based step of an episode's first success, -1 if it never succeeds."""
+    hits = np.flatnonzero(is_success > 0.5)
+    return int(hits[0] + 1) if len(hits) else -1
+
+
 @dataclass
 class Demos:
     """Demonstrations as stacked arrays (Fetch episodes all have the same length T)."""
@@ -65,6 +71,21 @@ class Demos:
     @property
     def success_rate(self) -> float:
         return float(self.attrs["success_rate"])
+
+    def summary(self) -> dict[str, Any]:
+        """What `dgail demos info` shows: size, success, action range and provenance."""
+        first = np.array([_first_success(s) for s in self.is_success])
+        expert = self.attrs.get("expert")
+        return {
+            "task": self.task, "env_id": self.attrs.get("env_id"),
+            "episodes": self.n_episodes, "steps": int(self.actions.shape[0] * self.actions.shape[1]),
+            "success_rate": self.success_rate,
+            "mean_steps_to_success": float(first[first > 0].mean()) if (first > 0).any() else None,
+            "action_min": self.actions.min(axis=(0, 1)).tolist(),
+            "action_max": self.actions.max(axis=(0, 1)).tolist(),
+            "expert": expert.get("name") if isinstance(expert, dict) else expert,
+            "record_seed": self.attrs.get("record_seed"), "created": self.attrs.get("created"),
+        }
 
     def episode_arrays(self) -> dict[str, np.ndarray]:
         """The keys a replay buffer stores (observation, achieved_goal, desired_goal, action)."""

@@ -23,7 +23,7 @@ from dgail import __version__
 from dgail.data.hdf5 import write_demos
 from dgail.envs import VecEnv, env_id, rollout, task_seeds
 from dgail.errors import DgailError
-from dgail.expert import load_expert
+from dgail.checkpoints import load_expert
 
 KEYS = ("observation", "achieved_goal", "desired_goal", "action", "env_reward", "is_success", "seed")
 

@@ -1,27 +1,14 @@
-"""The DDPG+HER expert: training (the ddpg-her method), shipped weights, loading, evaluation."""
+"""The DDPG+HER expert: training (the ddpg-her method) and evaluation; its shipped weights and
+loading live in dgail.checkpoints (the data layer records with them and needs no trainer)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from dgail.algos.ddpg_her import DDPGHER, HERConfig
-from dgail.checkpoints import PolicyCheckpoint, builtin_policy, resolve_policy_path
 from dgail.envs import env_id
 from dgail.evaluation import evaluate_checkpoint
 from dgail.training import Callbacks, launch
-
-def builtin_path(task: str) -> Path:
-    """The shipped expert for `task` (dgail/builtin/expert-<task>.safetensors)."""
-    env_id(task)
-    return builtin_policy(f"expert-{task}")
-
-
-def load_expert(task: str, expert: str = "builtin") -> PolicyCheckpoint:
-    """The builtin expert for `task`, or a checkpoint/run directory at path `expert`."""
-    if expert == "builtin":
-        return PolicyCheckpoint(builtin_path(task), task)
-    return PolicyCheckpoint(resolve_policy_path(expert), task)
-
 
 def train_expert(config: HERConfig, out: str | Path = "runs", run_dir: str | Path | None = None,
                  resume: str | Path | None = None, callbacks: Callbacks = Callbacks(),
