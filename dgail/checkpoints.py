@@ -229,7 +229,7 @@ def policy_meta(agent, extra: dict[str, Any] | None = None) -> dict[str, Any]:
         "task": agent.spec.task,
         "env_id": agent.spec.env_id,
         "spec": asdict(agent.spec),
-        "architecture": {"actor": f"mlp-relu-{getattr(agent, 'actor_output', 'tanh')}",
+        "architecture": {"actor": f"mlp-relu-{agent.actor_output}",
                          "hidden": list(agent.config.hidden)},
         "clip_obs": agent.config.clip_obs,
         "input_frame": agent.inputs.frame,

@@ -1,8 +1,9 @@
 """The one DDPG core that every off-policy method here composes.
 
 A method plugs in two things:
-- a *reward source*: `reward_fn(agent, batch) -> rewards (B,)` evaluated when a batch is sampled
-  (the env's sparse reward after HER relabelling, or a discriminator's output), and
+- a *reward source*: `reward_fn(agent, batch, pi) -> rewards (B,)` evaluated when a batch is
+  sampled, pi = mu(s) of the batch (the env's sparse reward after HER relabelling, or a
+  discriminator's output), and
 - *extra actor-loss terms*: `term(agent, batch, pi_action) -> (loss, metrics)` added to -zeta1*Q
   (an action L2 penalty, DGAIL's IM loss and action loss, a behaviour-cloning loss, ...).
 """
@@ -23,7 +24,7 @@ from dgail.nets import HIDDEN, Actor, Critic, adam, frozen
 from dgail.normalizer import INPUT_FRAMES, InputPipeline, Normalizer
 
 Batch = dict[str, torch.Tensor]
-RewardFn = Callable[["DDPG", Batch], torch.Tensor]
+RewardFn = Callable[["DDPG", Batch, torch.Tensor], torch.Tensor]
 ActorTerm = Callable[["DDPG", Batch, torch.Tensor], tuple[torch.Tensor, dict[str, float]]]
 
 
@@ -84,7 +85,7 @@ def best_matmul_dtype() -> str:
     return "bfloat16" if ("amx_bf16" in flags or "avx512_bf16" in flags) else "float32"
 
 
-def env_reward(agent: "DDPG", batch: Batch) -> torch.Tensor:
+def env_reward(agent: "DDPG", batch: Batch, pi: torch.Tensor) -> torch.Tensor:
     """Reward source: the (HER-relabelled) reward stored in the sampled batch."""
     return batch["reward"]
 
@@ -158,7 +159,10 @@ def bc_term(weight: float, q_filter: bool = True) -> ActorTerm:
 
 
 class DDPG:
-    """Actor, critic, their targets, optimisers and input normalisers for one task."""
+    """Actor, critic, their targets, optimisers and input normalisers for one task (a
+    training.Agent)."""
+
+    actor_output = "tanh"
 
     def __init__(self, spec: TaskSpec, config: DDPGConfig = DDPGConfig(), seed: int = 0,
                  device: str = "cpu"):
@@ -228,15 +232,27 @@ class DDPG:
     def update(self, batch: Batch, reward_fn: RewardFn = env_reward,
                actor_terms: Sequence[ActorTerm] = (), q_weight: float = 1.0,
                actor_rows: torch.Tensor | None = None) -> dict[str, float]:
-        """One critic and one actor step. `actor_rows` (bool mask) restricts the actor loss to
-        some rows of the batch (e.g. exploration samples only)."""
-        lo, hi = self.config.resolved_target_clip()
-        # mu(s) once, with its graph: the reward source may read it (batch["pi"], detached) and
-        # the actor step below uses it (the actor's weights do not change in between)
-        with self.autocast():
-            pi_all = self.actor(batch["x"])
+        """One critic and one actor step, the reward from `reward_fn(agent, batch, mu(s))`.
+        `actor_rows` (bool mask) restricts the actor loss to some rows of the batch (e.g.
+        exploration samples only)."""
+        pi = self.policy_actions(batch)
         with torch.no_grad(), self.autocast():
-            reward = reward_fn(self, {**batch, "pi": pi_all.detach()}).float()
+            reward = reward_fn(self, batch, pi.detach()).float()
+        metrics = self.critic_step(batch, reward)
+        metrics.update(self.actor_step(batch, pi, actor_terms, q_weight, actor_rows))
+        return metrics
+
+    def policy_actions(self, batch: Batch) -> torch.Tensor:
+        """mu(s) of the batch, with its graph: computed once before the critic step, it serves
+        the reward (detached) and the actor step (the actor's weights do not change between)."""
+        with self.autocast():
+            return self.actor(batch["x"])
+
+    def critic_step(self, batch: Batch, reward: torch.Tensor) -> dict[str, float]:
+        """One critic step on the TD targets r + gamma Q'(s', mu'(s')), clipped to the
+        return's range."""
+        lo, hi = self.config.resolved_target_clip()
+        with torch.no_grad(), self.autocast():
             q_next = self.critic_target(batch["x_next"], self.actor_target(batch["x_next"]))
             target = (reward + self.config.gamma * q_next).clamp(lo, hi)
         with self.autocast():
@@ -245,16 +261,21 @@ class DDPG:
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
         self.critic_opt.step()
+        return {"loss/critic": critic_loss.item(), "q/mean": q.detach().mean().item(),
+                "reward/mean": reward.mean().item()}
 
-        actor_batch = batch if actor_rows is None else {k: v[actor_rows] for k, v in batch.items()}
-        pi = pi_all if actor_rows is None else pi_all[actor_rows]
-        metrics = {"loss/critic": critic_loss.item(), "q/mean": q.detach().mean().item(),
-                   "reward/mean": reward.mean().item()}
+    def actor_step(self, batch: Batch, pi: torch.Tensor, actor_terms: Sequence[ActorTerm] = (),
+                   q_weight: float = 1.0,
+                   actor_rows: torch.Tensor | None = None) -> dict[str, float]:
+        """One actor step on -q_weight * Q(s, mu(s)) plus the extra terms, over `actor_rows`
+        of the batch (all rows if None); `pi` is policy_actions(batch)."""
+        if actor_rows is not None:
+            batch, pi = {k: v[actor_rows] for k, v in batch.items()}, pi[actor_rows]
+        metrics = {}
         with self.autocast(), frozen(self.critic):
-            q_pi = self.critic(actor_batch["x"], pi)
-            actor_loss = -q_weight * q_pi.mean()
+            actor_loss = -q_weight * self.critic(batch["x"], pi).mean()
             for term in actor_terms:
-                loss, term_metrics = term(self, actor_batch, pi)
+                loss, term_metrics = term(self, batch, pi)
                 actor_loss = actor_loss + loss
                 metrics.update(term_metrics)
         self.actor_opt.zero_grad(set_to_none=True)

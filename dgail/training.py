@@ -1,7 +1,8 @@
 """The epoch loop every method shares: collect, learn, evaluate, log, checkpoint, resume.
 
 A method subclasses `Trainer` and writes only what makes it itself: `cycle()` (collect episodes
-and run its updates) plus what it keeps beyond the DDPG agent (`extra_state`/`restore_extra`).
+and run its updates) plus what it keeps beyond its agent (`extra_state`; the loop saves and
+restores it). The learner behind a Trainer is an `Agent`: the DDPG agent, or sgail's PPO.
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Protocol
 
 import numpy as np
 import torch
@@ -25,6 +26,31 @@ from dgail.evaluation import evaluate_policy, ewma
 from dgail.offpolicy import DDPG, DDPGConfig
 from dgail.replay import EpisodeReplay, demo_replay
 from dgail.runs import RunDir, fork_run, new_run_dir, restore_rng, rng_state
+
+
+class Agent(Protocol):
+    """What the loop, checkpoints and evaluation use of a learner (offpolicy.DDPG; sgail's
+    PPOAgent). A policy checkpoint is `actor` (an MLP ending in `actor_output`: 'tanh' or
+    'clip') with `inputs`, described by `spec` and `config.hidden` / `config.clip_obs`."""
+
+    spec: Any
+    config: Any
+    inputs: Any
+    actor: torch.nn.Module
+    actor_output: str
+
+    def policy(self, **noise) -> Callable[[np.ndarray, np.ndarray], np.ndarray]: ...
+
+    def update_normalizers(self, obs: np.ndarray, goal: np.ndarray) -> None: ...
+
+    def normalizers(self) -> dict[str, Any]: ...
+
+    def modules(self) -> dict[str, torch.nn.Module]: ...
+
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]: ...
+
+    def apply_config(self) -> None:
+        """After a checkpoint is restored: settings a forked run may have changed."""
 
 
 @dataclass(frozen=True)
@@ -103,20 +129,21 @@ class Trainer:
         self.venv: VecEnv | None = None
 
     # ---------------------------------------------------------------- for subclasses
-    def make_agent(self):
-        """The learner: a DDPG agent unless a method brings its own (with the same interface for
-        acting, normalisers, modules and optimizers)."""
+    def make_agent(self) -> Agent:
+        """The learner: a DDPG agent unless a method brings its own."""
         return DDPG(self.spec, self.loop.ddpg, seed=self.loop.seed, device=self.loop.device)
 
     def cycle(self) -> dict[str, float]:
         raise NotImplementedError
 
     def extra_state(self) -> tuple[dict, dict, dict]:
-        """(modules, optimizers, json) a method keeps besides the DDPG agent."""
+        """(modules, optimizers, json) a method keeps besides its agent, e.g. a discriminator:
+        saved in every training checkpoint, the modules and optimizers restored by name."""
         return {}, {}, {}
 
-    def restore_extra(self, tensors: dict, doc: dict) -> None:
-        pass
+    def restore_extra(self, doc: dict) -> None:
+        """After a resume restored every module and optimizer: what else the method derives
+        from the checkpoint's JSON (`doc["extra"]` is what extra_state returned)."""
 
     def pretrain(self, callbacks: Callbacks) -> dict[str, float]:
         """Work before the first epoch (no env interaction); its metrics join epoch 0's row and
@@ -249,19 +276,19 @@ class Trainer:
 
     def resume(self) -> None:
         tensors, doc = read_checkpoint(self.run.last_ckpt)
-        for name, module in self.agent.modules().items():
+        modules, optimizers, _ = self.extra_state()
+        for name, module in {**self.agent.modules(), **modules}.items():
             load_module(module, tensors, name, self.run.last_ckpt)
-        for name, opt in self.agent.optimizers().items():
+        for name, opt in {**self.agent.optimizers(), **optimizers}.items():
             load_optimizer(opt, tensors, doc, name)
         for name, norm in self.agent.normalizers().items():
             norm.load_state_dict(doc["normalizers"][name])
-        if isinstance(self.agent, DDPG):
-            self.agent.apply_config()
+        self.agent.apply_config()
         self.epoch, self.episodes = int(doc["epoch"]), int(doc["episodes"])
         self.wall_time, self.ewma_success = float(doc["wall_time"]), doc["ewma_success"]
         self.best_success = float(doc["best_success"])
         self.rng = restore_rng(doc["rng"])
-        self.restore_extra(tensors, doc)
+        self.restore_extra(doc)
         if self.replay is None:
             return
         chunks = self.run.load_replay_chunks(self.epoch, self.loop.buffer_episodes)

@@ -48,22 +48,27 @@ def test_one_discriminator_update_separates_demo_from_generator_pairs(tmp_path, 
     assert loss() < before
 
 
-def test_actor_loss_matches_equation_16(tmp_path, demo_file):
-    # lr_critic = 0: the critic step that precedes the actor step leaves Q unchanged
-    trainer = make_trainer(tmp_path, demo_file, zeta1=1.5, zeta2=20.0, zeta3=2.0,
-                           ddpg=DDPGConfig(lr_critic=0.0))
+def gen_and_demo(trainer, demo_file, n=16):
     rng = np.random.default_rng(0)
     trainer.replay.store({k: v[:2] for k, v in read_demos(demo_file).episode_arrays().items()})
-    gen = trainer.agent.to_batch(trainer.replay.sample(16, rng))
-    x = gen["x"]
+    return (trainer.agent.to_batch(trainer.replay.sample(n, rng)),
+            trainer.agent.to_batch(trainer.demo_buffer.sample(n, rng)))
+
+
+def test_actor_loss_matches_equation_16(tmp_path, demo_file):
+    # lr_critic = 0: the critic step that precedes the actor step leaves Q unchanged; no D step
+    # before it either (disc_updates 0), so D is the one the hand computation sees
+    trainer = make_trainer(tmp_path, demo_file, zeta1=1.5, zeta2=20.0, zeta3=2.0,
+                           im_rows="all", disc_updates=0, ddpg=DDPGConfig(lr_critic=0.0))
+    gen, demo = gen_and_demo(trainer, demo_file)
+    x = torch.cat([gen["x"], demo["x"]])  # the actor loss on both halves (actor_on_demos)
     with torch.no_grad():  # eq. (16) by hand, before the step
         mu = trainer.agent.actor(x)
         q = trainer.agent.critic(x, mu)
         d = torch.sigmoid(trainer.disc.logits(x, mu))
         expected = (-1.5 * q.mean() - 20.0 * torch.log(d).mean()
                     + 2.0 * ((mu - mu.mean(0)) ** 2).sum(-1).mean()).item()
-    metrics = trainer.agent.update(gen, reward_fn=trainer._reward, actor_terms=trainer.actor_terms,
-                                   q_weight=1.5)
+    metrics = trainer.learn(gen, demo)
     assert metrics["loss/actor"] == pytest.approx(expected, rel=1e-5)
     assert metrics["loss/im"] == pytest.approx(-20.0 * torch.log(d).mean().item(), rel=1e-5)
 
@@ -124,17 +129,17 @@ def test_non_finite_loss_stops_the_run_and_keeps_the_last_good_checkpoint(tmp_pa
 
     trainer = make_trainer(tmp_path, demo_file)
     trainer.loop = dataclasses.replace(trainer.loop, epochs=3)
-    real_update = DDPG.update
+    real_step = DDPG.critic_step
     calls = {"n": 0}
 
-    def update(self, *args, **kwargs):
+    def critic_step(self, *args, **kwargs):
         calls["n"] += 1
-        metrics = real_update(self, *args, **kwargs)
+        metrics = real_step(self, *args, **kwargs)
         if calls["n"] > 2 * 3:  # epoch 0 = 2 cycles x 3 updates; then the critic "diverges"
             metrics["loss/critic"] = float("nan")
         return metrics
 
-    monkeypatch.setattr(DDPG, "update", update)
+    monkeypatch.setattr(DDPG, "critic_step", critic_step)
     with pytest.raises(DgailError, match="non-finite train/loss/critic in epoch 1"):
         trainer.train()
     _, meta = read_checkpoint(tmp_path / "run" / "checkpoints" / "last.safetensors")
@@ -162,17 +167,12 @@ def test_target_networks_are_updated_once_per_episode_or_once_per_cycle(tmp_path
 
 
 def test_im_loss_on_demonstration_rows_only(tmp_path, demo_file):
-    trainer = make_trainer(tmp_path, demo_file, im_rows="demos", ddpg=DDPGConfig(lr_critic=0.0))
-    rng = np.random.default_rng(0)
-    trainer.replay.store({k: v[:2] for k, v in read_demos(demo_file).episode_arrays().items()})
-    gen = trainer.agent.to_batch(trainer.replay.sample(8, rng))
-    demo = trainer.agent.to_batch(trainer.demo_buffer.sample(8, rng))
-    batch = {k: torch.cat([gen[k], demo[k]]) for k in ("x", "x_next", "action")}
-    batch["is_demo"] = torch.cat([torch.zeros(8), torch.ones(8)])
+    trainer = make_trainer(tmp_path, demo_file, im_rows="demos", disc_updates=0,
+                           ddpg=DDPGConfig(lr_critic=0.0))
+    gen, demo = gen_and_demo(trainer, demo_file, 8)
     with torch.no_grad():
         d = torch.sigmoid(trainer.disc.logits(demo["x"], trainer.agent.actor(demo["x"])))
-    metrics = trainer.agent.update(batch, reward_fn=trainer._reward,
-                                   actor_terms=trainer.actor_terms)
+    metrics = trainer.learn(gen, demo)
     assert metrics["loss/im"] == pytest.approx(-20.0 * torch.log(d).mean().item(), rel=1e-5)
 
 
@@ -217,14 +217,8 @@ def test_critic_and_discriminator_are_frozen_in_the_actor_step(tmp_path, demo_fi
     import dgail.offpolicy
 
     def run(name):
-        trainer = make_trainer(tmp_path, demo_file, name=name, bc_weight=10.0)
-        trainer.replay.store({k: v[:2] for k, v in read_demos(demo_file).episode_arrays().items()})
-        rng = np.random.default_rng(0)
-        gen = trainer.agent.to_batch(trainer.replay.sample(16, rng))
-        demo = trainer.agent.to_batch(trainer.demo_buffer.sample(16, rng))
-        batch = {k: torch.cat([gen[k], demo[k]]) for k in ("x", "x_next", "action")}
-        batch["is_demo"] = torch.cat([torch.zeros(16), torch.ones(16)])
-        trainer.agent.update(batch, reward_fn=trainer._reward, actor_terms=trainer.actor_terms)
+        trainer = make_trainer(tmp_path, demo_file, name=name, bc_weight=10.0, disc_updates=0)
+        trainer.learn(*gen_and_demo(trainer, demo_file))
         return trainer
 
     frozen = run("frozen")

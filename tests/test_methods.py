@@ -87,14 +87,14 @@ def test_ddpg_gail_has_no_im_or_action_loss_and_no_demos_in_the_actor_loss(tmp_p
                                                 "batch_size": 16}, demos="x")
     assert (config.zeta2, config.zeta3, config.actor_on_demos) == (0.0, 0.0, False)
     seen = []
-    real = DDPG.update
+    real = DDPG.actor_step
 
-    def update(self, batch, reward_fn, actor_terms, q_weight, actor_rows):
-        metrics = real(self, batch, reward_fn, actor_terms, q_weight, actor_rows)
+    def actor_step(self, batch, pi, actor_terms, q_weight, actor_rows):
+        metrics = real(self, batch, pi, actor_terms, q_weight, actor_rows)
         seen.append((len(batch["x"]), int(actor_rows.sum()), metrics))
         return metrics
 
-    monkeypatch.setattr(DDPG, "update", update)
+    monkeypatch.setattr(DDPG, "actor_step", actor_step)
     trainer = DDPGGAIL(config, RunDir.create(tmp_path / "r", to_dict(config)),
                        read_demos(demo_file))
     trainer.train()

@@ -27,20 +27,20 @@ def small_paper_preset(monkeypatch):
 
 @pytest.fixture
 def counted(monkeypatch):
-    """Counts of DDPG updates (with the critic's batch size) and soft target updates."""
+    """Counts of DDPG updates (critic steps, with their batch size) and soft target updates."""
     counts = {"updates": 0, "rows": [], "soft": 0}
-    update, soft = DDPG.update, DDPG.soft_update
+    step, soft = DDPG.critic_step, DDPG.soft_update
 
-    def counting_update(self, batch, *args, **kwargs):
+    def counting_step(self, batch, *args, **kwargs):
         counts["updates"] += 1
         counts["rows"].append(len(batch["x"]))
-        return update(self, batch, *args, **kwargs)
+        return step(self, batch, *args, **kwargs)
 
     def counting_soft(self):
         counts["soft"] += 1
         return soft(self)
 
-    monkeypatch.setattr(DDPG, "update", counting_update)
+    monkeypatch.setattr(DDPG, "critic_step", counting_step)
     monkeypatch.setattr(DDPG, "soft_update", counting_soft)
     return counts
 

@@ -136,15 +136,56 @@ class DGAIL(Trainer):
                                  "(actor_on_demos)")
             self.actor_terms.append(bc_term(config.bc_weight, config.bc_q_filter))
 
-    # ------------------------------------------------------------------ pieces plugged into DDPG
-    def _reward(self, agent, batch):
-        if self.config.reward_action == "policy":
-            action = batch["pi"] if "pi" in batch else agent.actor(batch["x"])
-        else:
-            action = batch["action"]
-        return self.disc.reward(batch["x"], action)
+    # ------------------------------------------------------------------ one cycle
+    def cycle(self) -> dict[str, float]:
+        """Collect n_envs exploration episodes into R_E, then N learning iterations (a soft
+        target update after each episode's share of them, or once at the end)."""
+        cfg = self.config
+        episodes = self.collect(cfg.noise_eps, cfg.random_eps)
+        self.agent.update_normalizers(episodes["observation"], episodes["desired_goal"])
+        k = self.loop.n_envs if cfg.target_updates == "episode" else 1
+        soft_after = {round((j + 1) * cfg.updates_per_cycle / k) - 1 for j in range(k)}
+        metrics = []
+        for it in range(cfg.updates_per_cycle):
+            gen = self.agent.to_batch(self.replay.sample(cfg.batch_size, self.rng,
+                                                         cfg.gen_relabel))
+            demo = self.agent.to_batch(self.demo_buffer.sample(self.demo_batch, self.rng,
+                                                               cfg.demo_relabel))
+            metrics.append(self.learn(gen, demo))
+            if it in soft_after:
+                self.agent.soft_update()
+        return mean_metrics(metrics, "train/")
 
+    def learn(self, gen: dict, demo: dict) -> dict[str, float]:
+        """One learning iteration on B exploration pairs `gen` and B demonstration pairs `demo`."""
+        cfg, agent = self.config, self.agent
+        # 1. the discriminator, eq. (12): N_d steps, demonstrations towards 1, the generator's
+        #    pairs towards 0
+        metrics = {}
+        for _ in range(cfg.disc_updates):
+            metrics = self.disc.update(demo["x"], demo["action"], gen["x"], gen["action"],
+                                       agent.autocast())
+        batch = {k: torch.cat([gen[k], demo[k]]) for k in ("x", "x_next", "action")}
+        batch["is_demo"] = torch.cat([torch.zeros(len(gen["x"])), torch.ones(len(demo["x"]))])
+        # 2. the critic, eqs. (13)-(15), on both halves: r = D(s|g, mu(s|g)) from the current
+        #    D, never stored (or D(s|g, a) of the replayed pair)
+        pi = agent.policy_actions(batch)
+        with torch.no_grad(), agent.autocast():
+            action = pi.detach() if cfg.reward_action == "policy" else batch["action"]
+            reward = self.disc.reward(batch["x"], action).float()
+        metrics.update(agent.critic_step(batch, reward))
+        # 3. the actor, eq. (16): -zeta1 Q(s, mu(s)) - zeta2 log D(s, mu(s)) + zeta3 ||mu(s) -
+        #    mean mu||^2 (+ the BC term), on the exploration half (or both halves)
+        rows = None
+        if not cfg.actor_on_demos:
+            rows = torch.zeros(len(batch["x"]), dtype=torch.bool)
+            rows[: len(gen["x"])] = True
+        metrics.update(agent.actor_step(batch, pi, self.actor_terms, cfg.zeta1, rows))
+        return metrics
+
+    # ------------------------------------------------------------------ actor-loss terms
     def _im_loss(self, agent, batch, pi):
+        """The IM loss zeta2 * mean(-log D(s, mu(s))) over the `im_rows` of the actor rows."""
         if self.config.zeta2 == 0:
             return torch.zeros((), device=pi.device), {}
         x = batch["x"]
@@ -157,12 +198,14 @@ class DGAIL(Trainer):
         return loss, {"loss/im": loss.item()}
 
     def _action_loss(self, agent, batch, pi):
+        """The action loss zeta3 * mean ||mu(s) - mean mu||^2 (or around the stored actions' mean)."""
         if self.config.zeta3 == 0:
             return torch.zeros((), device=pi.device), {}
         mean = pi.mean(0) if self.config.action_loss_mean == "policy" else batch["action"].mean(0)
         loss = self.config.zeta3 * (pi - mean).pow(2).sum(-1).mean()
         return loss, {"loss/action": loss.item()}
 
+    # ------------------------------------------------------------------ before the first epoch
     def pretrain(self, callbacks):
         steps = self.config.pretrain_steps
         if steps == 0:
@@ -178,43 +221,6 @@ class DGAIL(Trainer):
         tail = losses[-100:]
         return {"pretrain/steps": float(steps), "pretrain/bc_loss": sum(tail) / len(tail)}
 
-    # ------------------------------------------------------------------ one cycle
-    def cycle(self) -> dict[str, float]:
-        cfg = self.config
-        episodes = self.collect(cfg.noise_eps, cfg.random_eps)
-        self.agent.update_normalizers(episodes["observation"], episodes["desired_goal"])
-        metrics = []
-        k = self.loop.n_envs if cfg.target_updates == "episode" else 1
-        soft_after = {round((j + 1) * cfg.updates_per_cycle / k) - 1 for j in range(k)}
-        for it in range(cfg.updates_per_cycle):
-            gen = self.agent.to_batch(self.replay.sample(cfg.batch_size, self.rng,
-                                                         cfg.gen_relabel))
-            demo = self.agent.to_batch(self.demo_buffer.sample(self.demo_batch, self.rng,
-                                                               cfg.demo_relabel))
-            row = {}
-            for _ in range(cfg.disc_updates):
-                row = self.disc.update(demo["x"], demo["action"], gen["x"], gen["action"],
-                                       self.agent.autocast())
-            batch = {k: torch.cat([gen[k], demo[k]]) for k in ("x", "x_next", "action")}
-            batch["is_demo"] = torch.cat([torch.zeros(len(gen["x"])), torch.ones(len(demo["x"]))])
-            rows = None
-            if not cfg.actor_on_demos:
-                rows = torch.zeros(len(batch["x"]), dtype=torch.bool)
-                rows[: len(gen["x"])] = True
-            row.update(self.agent.update(batch, reward_fn=self._reward,
-                                         actor_terms=self.actor_terms, q_weight=cfg.zeta1,
-                                         actor_rows=rows))
-            metrics.append(row)
-            if it in soft_after:
-                self.agent.soft_update()
-        return mean_metrics(metrics, "train/")
-
     # ------------------------------------------------------------------ checkpoint extras
     def extra_state(self):
         return {"discriminator": self.disc.net}, {"discriminator": self.disc.opt}, {}
-
-    def restore_extra(self, tensors, doc):
-        from dgail.checkpoints import load_module, load_optimizer
-
-        load_module(self.disc.net, tensors, "discriminator", self.run.last_ckpt)
-        load_optimizer(self.disc.opt, tensors, doc, "discriminator")

@@ -180,6 +180,9 @@ class PPOAgent:
     def optimizers(self):
         return {"ppo": self.model.policy.optimizer}
 
+    def apply_config(self) -> None:
+        """Nothing: PPO's settings and the demonstrations' fixed normalisers are the run's own."""
+
 
 class SGAIL(Trainer):
     method = "sgail"
@@ -235,13 +238,9 @@ class SGAIL(Trainer):
 
     def extra_state(self):
         # the deterministic actor too, so the last checkpoint is a policy `dgail eval` can load
-        # (it is derived from the PPO policy: nothing restores it)
+        # (derived afresh from the PPO policy each time: restoring it changes nothing)
         return ({"discriminator": self.disc.net, "actor": self.agent.actor},
                 {"discriminator": self.disc.opt}, {})
 
-    def restore_extra(self, tensors, doc):
-        from dgail.checkpoints import load_module, load_optimizer
-
-        load_module(self.disc.net, tensors, "discriminator", self.run.last_ckpt)
-        load_optimizer(self.disc.opt, tensors, doc, "discriminator")
+    def restore_extra(self, doc):
         self.agent.model.num_timesteps = self.episodes * EPISODE_STEPS
