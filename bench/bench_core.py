@@ -25,7 +25,7 @@ from dgail.envs import VecEnv, make_env, rollout, task_seeds, task_spec
 from dgail.offpolicy import DDPG, DDPGConfig, best_matmul_dtype
 from dgail.runs import RunDir
 from dgail.configs import to_dict
-from dgail.training import LoopConfig
+from dgail.loop import LoopConfig
 
 
 def raw_env_rate(steps: int = 3000) -> float:

@@ -21,7 +21,7 @@ from dgail.configs import to_dict
 from dgail.data import load_demos
 from dgail.envs import single_torch_thread
 from dgail.runs import RunDir
-from dgail.train import build_config, default_demos
+from dgail.methods import build_config, default_demos
 
 
 def main() -> None:

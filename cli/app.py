@@ -70,3 +70,26 @@ def print_eval_table(result: dict, title: str) -> None:
     console.print(table)
     console.print(f"policy: {result['policy']}  seeds "
                   f"{result['seed_range'][0]}..{result['seed_range'][1]} (held out)")
+
+
+def video_help():
+    """The --video options of `dgail eval` and `dgail expert eval` (Typer options)."""
+    return {
+        "video": typer.Option(None, "--video", help="Also write MP4s of the first held-out "
+                                                    "tasks (and a GIF preview) to this folder."),
+        "video_episodes": typer.Option(4, "--video-episodes", help="Episodes to film."),
+        "size": typer.Option(480, "--size", help="Video frame size in pixels (square)."),
+        "camera": typer.Option("default", "--camera", help="'default' (the env's viewer) or a "
+                                                           "model camera, e.g. external_camera_0."),
+    }
+
+
+def write_videos(policy: str, video: Path, episodes: int, seed: int, task: Optional[str],
+                 size: int, camera: str) -> None:
+    """Film a policy (dgail.render.policy_videos) and list the files."""
+    from dgail.render import policy_videos
+
+    with console.status(f"rendering {episodes} episodes at {size} x {size}"):
+        paths = policy_videos(policy, video, episodes, seed, task=task, size=size, camera=camera)
+    for path in paths:
+        console.print(f"wrote {path}")

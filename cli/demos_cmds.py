@@ -30,8 +30,15 @@ def demos_record(
     workers: int = typer.Option(2),
     force: bool = typer.Option(False, help="Overwrite an existing output."),
     resume: bool = typer.Option(False, help="Finish an interrupted recording."),
+    camera: Optional[list[str]] = typer.Option(
+        None, "--camera", help="Also store frames from this camera ('default': the env's "
+                               "viewer; or a model camera, e.g. external_camera_0); repeat for "
+                               "more. Rendering needs EGL (README)."),
+    image_size: tuple[int, int] = typer.Option((128, 128), "--image-size",
+                                               help="Frame height and width (with --camera)."),
 ):
-    """Record expert demonstrations (state, goal, action, success) for a task."""
+    """Record expert demonstrations (state, goal, action, success; with --camera, frames) for a
+    task."""
     from dgail.data.record import RecordConfig, record_demos
 
     if fmt not in ("hdf5", "lerobot"):
@@ -41,7 +48,8 @@ def demos_record(
     if out is None:
         out = Path(f"{env}.h5" if fmt == "hdf5" else f"{env}_lerobot")
     config = RecordConfig(task=env, n=n, expert=expert, seed=seed, noise=noise,
-                          only_success=only_success, n_envs=n_envs, workers=workers)
+                          only_success=only_success, n_envs=n_envs, workers=workers,
+                          cameras=tuple(camera or ()), image_size=tuple(image_size))
     h5_out = out if fmt == "hdf5" else out.with_name(out.name + ".h5")
     if fmt == "lerobot":
         from dgail.data.lerobot import check_export_target, require_lerobot
@@ -93,6 +101,8 @@ def print_info(path: Path) -> None:
         ("action max", np.array2string(np.array(info["action_max"]), precision=3)),
         ("expert", str(info["expert"])),
         ("record seed", str(info["record_seed"])),
+        ("cameras", ", ".join(f"{c} {h}x{w}" for c, (h, w) in info["cameras"].items())
+         or "none (states only)"),
         ("created", str(info["created"])),
     ]
     for key, value in rows:

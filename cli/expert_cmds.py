@@ -8,7 +8,9 @@ from typing import Optional
 import typer
 
 from cli.app import (console, expert_app, invoked_command, print_eval_table, user_errors,
-                     write_json_out)
+                     video_help, write_json_out, write_videos)
+
+VIDEO = video_help()
 from cli.progress import epoch_progress, print_run_summary
 
 
@@ -45,10 +47,10 @@ def expert_train(
     from dgail.envs import env_id
     from dgail.expert import train_expert
     from dgail.offpolicy import DDPGConfig
-    from dgail.training import LoopConfig
+    from dgail.loop import LoopConfig
 
     if resume is not None:  # the run's own config; only --epochs (a new total) applies
-        from dgail.training import resumed_config
+        from dgail.loop import resumed_config
 
         config = resumed_config(resume, HERConfig, epochs)
     else:
@@ -77,9 +79,18 @@ def expert_eval(
     n_envs: int = typer.Option(16, "--n-envs"),
     workers: int = typer.Option(2),
     json_out: Optional[Path] = typer.Option(None, "--json", help="Write the result here."),
+    video: Optional[Path] = VIDEO["video"],
+    video_episodes: int = VIDEO["video_episodes"],
+    size: int = VIDEO["size"],
+    camera: str = VIDEO["camera"],
 ):
-    """Success rate and steps to first success on held-out tasks."""
+    """Success rate and steps to first success on held-out tasks (with --video, MP4s of the
+    first ones)."""
     from dgail.expert import evaluate_expert
+
+    if video is not None:
+        spec = f"builtin:expert-{env}" if expert == "builtin" else expert
+        write_videos(spec, video, video_episodes, seed, env, size, camera)
 
     result = evaluate_expert(env, expert, episodes, seed, n_envs=n_envs, workers=workers)
     print_eval_table(result, f"expert {env}")

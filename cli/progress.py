@@ -8,7 +8,7 @@ from rich.console import Console
 from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
                            TimeRemainingColumn)
 
-from dgail.training import Callbacks
+from dgail.loop import Callbacks
 
 
 @contextlib.contextmanager
@@ -77,10 +77,10 @@ class RecordProgress:
 
 
 def builtin_demos(console: Console, task: str, num_demos: int | None = None):
-    """The builtin expert's demonstrations for `task` (dgail.train.default_demos), with a
+    """The builtin expert's demonstrations for `task` (dgail.methods.default_demos), with a
     progress bar while they are recorded on first use; `num_demos` fewer than the default are
     recorded alone unless the default file is already cached (its first episodes are the same)."""
-    from dgail.train import DEFAULT_NUM_DEMOS, default_demos, default_demos_path
+    from dgail.methods import DEFAULT_NUM_DEMOS, default_demos, default_demos_path
 
     n = DEFAULT_NUM_DEMOS
     if num_demos is not None and num_demos < n and not default_demos_path(task, n).exists():

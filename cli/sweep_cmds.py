@@ -57,7 +57,7 @@ def sweep(
     from dgail.errors import DgailError
     from dgail.sweep import GRIDS, job_state, make_grid, run_sweep
     from cli.progress import builtin_demos
-    from dgail.train import PRESETS, get_method
+    from dgail.methods import PRESETS, get_method
 
     if preset in GRIDS:  # the grids' first spelling
         if grid is not None:

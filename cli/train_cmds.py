@@ -7,8 +7,10 @@ from typing import Optional
 
 import typer
 
-from cli.app import (app, console, invoked_command, print_eval_table, user_errors,
-                     write_json_out)
+from cli.app import (app, console, invoked_command, print_eval_table, user_errors, video_help,
+                     write_json_out, write_videos)
+
+VIDEO = video_help()
 from cli.progress import builtin_demos, epoch_progress, print_run_summary
 
 
@@ -47,7 +49,7 @@ def train(
                                        "--random-eps"),
     polyak: Optional[float] = _opt("Target update: 1 - delta (0.95)."),
     norm_clip: Optional[float] = _opt("Clip normalised inputs at +-this many std (10; the HER "
-                                      "baselines use 5, docs/RESULTS.md section 8).",
+                                      "baselines use 5, docs/RESULTS.md section 2.2.7).",
                                       "--norm-clip"),
     input_frame: Optional[str] = _opt(
         "Network inputs: 'absolute' (as the env gives them) or 'relative' (goal as an offset from "
@@ -98,8 +100,8 @@ def train(
 ):
     """Learn a task: DGAIL from demonstrations (never the env's reward) or a baseline."""
     from dgail.data import load_demos
-    from dgail.train import build_config, get_method, preset_settings, resume_plan
-    from dgail.train import train as train_method
+    from dgail.methods import build_config, get_method, preset_settings, resume_plan
+    from dgail.methods import train as train_method
 
     if resume is not None:  # the run's own config; only --epochs (a new total) applies
         method, config, saved_demos = resume_plan(resume, epochs)
@@ -152,8 +154,13 @@ def evaluate(
         None, "--json", help="Write the result as JSON (default for a run directory: "
                              "RUN/eval/heldout-<checkpoint>-n<episodes>-s<seed>.json, with --mse "
                              "RUN/eval/mse-<demos>-n<episodes>[-last].json)."),
+    video: Optional[Path] = VIDEO["video"],
+    video_episodes: int = VIDEO["video_episodes"],
+    size: int = VIDEO["size"],
+    camera: str = VIDEO["camera"],
 ):
-    """Success rate of a trained policy on held-out tasks; with --mse, imitation quality."""
+    """Success rate of a trained policy on held-out tasks; with --mse, imitation quality; with
+    --video, MP4s of its first tasks."""
     from dgail.errors import DgailError
 
     policy = policy or policy_arg
@@ -165,6 +172,8 @@ def evaluate(
         from dgail.checkpoints import resolve_policy_path
 
         policy = str(resolve_policy_path(policy, checkpoint))
+    if video is not None:
+        write_videos(policy, video, video_episodes, seed, env, size, camera)
     if not mse:
         if demos is not None:
             raise DgailError("--demos is used with --mse (trajectory comparison)")
@@ -214,7 +223,7 @@ def fork(
 ):
     """Branch a run: copy its checkpoint, replay and metrics to DEST with some options changed
     (e.g. a lower learning rate from here on), then continue it with `--resume DEST`."""
-    from dgail.training import fork as fork_run
+    from dgail.loop import fork as fork_run
 
     run = fork_run(source, dest, command=invoked_command(ctx), epochs=epochs, lr_actor=lr_actor,
                    lr_critic=lr_critic, updates=updates, batch_size=batch_size, noise=noise,

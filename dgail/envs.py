@@ -65,6 +65,13 @@ def make_env(task: str, **kwargs):
     with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()), \
             contextlib.redirect_stderr(io.StringIO()):
         warnings.simplefilter("ignore")
+        try:  # mujoco picks its OpenGL backend (MUJOCO_GL) when imported
+            import mujoco  # noqa: F401
+        except (ImportError, RuntimeError, OSError) as exc:
+            from dgail.render import GL_HELP
+
+            raise DgailError(f"MuJoCo cannot load with MUJOCO_GL="
+                             f"{os.environ.get('MUJOCO_GL', 'unset')} ({exc}); {GL_HELP}") from None
         import gymnasium_robotics  # prints a note about Adroit envs on import
 
         gym.register_envs(gymnasium_robotics)

@@ -45,7 +45,7 @@ class DDPGConfig:
     norm_clip: float = 5.0
     """Normalised inputs are clipped to +-norm_clip std (the HER baselines' 5, kept here for the
     expert recipes; `dgail train` uses 10: on pick-and-place 5 hides block heights above ~0.35 m
-    over the table while goals reach 0.45 m, docs/RESULTS.md section 8)."""
+    over the table while goals reach 0.45 m, docs/RESULTS.md section 2.2.7)."""
     norm_eps: float = 0.01
     input_frame: str = "absolute"
     """'absolute': s|g as the env gives them; 'relative': translation-invariant inputs, the goal

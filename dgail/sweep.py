@@ -72,7 +72,7 @@ def make_grid(methods: Sequence[str], tasks: Sequence[str], seeds: Sequence[int]
     """Every combination; zeta settings apply to methods that have them (dgail), numbers of
     demonstrations to the methods that learn from demonstrations; every job trains with
     `preset` (a `dgail train --preset`)."""
-    from dgail.train import get_method
+    from dgail.methods import get_method
 
     jobs = []
     for method in methods:
@@ -107,7 +107,7 @@ def job_state(job: Job, root: Path, epochs: int) -> str:
 def job_argv(job: Job, root: Path, epochs: int, demos: dict[str, str],
              extra: Sequence[str] = ()) -> list[str]:
     """The `dgail train` arguments of a job (a resume if its run directory exists)."""
-    from dgail.train import get_method
+    from dgail.methods import get_method
 
     run = job.run_dir(root)
     if job_state(job, root, epochs) == "partial":

@@ -41,8 +41,8 @@ def test_pick_and_place_expert_records_its_widened_input_clip():
 
 
 @pytest.mark.parametrize("name, floor, bc_weight", [
-    ("dgail-push", 0.90, 1000.0),  # 98.8 % on 1000 held-out (session 5)
-    ("dgail-pick-and-place", 0.90, 1000.0)])  # 98.9 % (session 5)
+    ("dgail-push", 0.90, 1000.0),  # 98.8 % on 1000 held-out (docs/RESULTS.md 2.1)
+    ("dgail-pick-and-place", 0.90, 1000.0)])  # 98.9 % (docs/RESULTS.md 2.1)
 def test_builtin_dgail_policies_load_and_do_the_task(cli, tmp_path, name, floor, bc_weight):
     out = tmp_path / "eval.json"
     result = cli("eval", "--policy", f"builtin:{name}", "--episodes", "20", "--json", out)

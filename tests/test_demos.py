@@ -158,7 +158,7 @@ def test_sigkill_mid_recording_keeps_completed_episodes_and_resumes(tmp_path):
 def test_default_demos_are_recorded_once_and_keyed_by_the_expert(tmp_path, monkeypatch):
     from dgail.data.record import sha256
     from dgail.checkpoints import builtin_expert_path
-    from dgail.train import default_demos
+    from dgail.methods import default_demos
 
     monkeypatch.setenv("DGAIL_CACHE", str(tmp_path))
     path = default_demos("push", n=3)
@@ -179,6 +179,6 @@ def test_the_data_layer_loads_no_trainer():
     loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                             check=True).stdout.split()
     assert "dgail.data.record" in loaded
-    for trainer in ("dgail.training", "dgail.offpolicy", "dgail.expert", "dgail.train",
+    for trainer in ("dgail.loop", "dgail.offpolicy", "dgail.expert", "dgail.methods",
                     "dgail.algos", "dgail.discriminator"):
         assert trainer not in loaded

@@ -14,7 +14,7 @@ from dgail.configs import to_dict
 from dgail.data import read_demos
 from dgail.offpolicy import DDPGConfig
 from dgail.runs import RunDir
-from dgail.training import LoopConfig
+from dgail.loop import LoopConfig
 
 
 def tiny_config(ddpg=DDPGConfig(), **kw):
@@ -178,7 +178,7 @@ def test_im_loss_on_demonstration_rows_only(tmp_path, demo_file):
 
 def test_bc_pretraining_fits_the_demo_actions_before_epoch_0(tmp_path, demo_file, monkeypatch):
     from dgail.offpolicy import DDPG
-    from dgail.training import Callbacks
+    from dgail.loop import Callbacks
 
     trainer = make_trainer(tmp_path, demo_file, pretrain_steps=200)
     demo = trainer.agent.to_batch(trainer.demo_buffer.sample(256, np.random.default_rng(1)))

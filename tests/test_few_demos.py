@@ -12,7 +12,7 @@ from dgail.configs import to_dict
 from dgail.data import read_demos
 from dgail.envs import VecEnv
 from dgail.runs import RunDir
-from dgail.train import build_config
+from dgail.methods import build_config
 
 TINY = {"cycles": 2, "n_envs": 2, "test_episodes": 2, "buffer_episodes": 20, "workers": 0}
 BC_FLAGS = ["--method", "bc", "--cycles", "2", "--n-envs", "2", "--test-episodes", "2",

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dgail.data import load_demos, read_demos
+from dgail.data import load_demos, load_frames, read_demos
 from dgail.data.hdf5 import write_demos
 from dgail.envs import VecEnv, rollout, task_seeds
 from dgail.errors import DgailError
@@ -97,3 +97,38 @@ def test_export_without_lerobot_says_how_to_install(h5, tmp_path, cli):
     result = cli("demos", "export", h5, "--to", "lerobot", tmp_path / "x")
     assert result.exit_code == 2 and "dgail[lerobot]" in result.output
     assert not (tmp_path / "x").exists()
+
+
+@pytest.fixture(scope="module")
+def camera_h5(tmp_path_factory):
+    from dgail.data.record import RecordConfig, record_demos
+
+    config = RecordConfig(task="push", n=4, n_envs=2, workers=0, cameras=("default",),
+                          image_size=(24, 32))
+    return record_demos(config, tmp_path_factory.mktemp("cam") / "push-cam.h5")
+
+
+@needs_lerobot
+def test_lerobot_export_carries_the_frames_as_video_that_lerobot_decodes(camera_h5, tmp_path,
+                                                                         cli):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    out = tmp_path / "push_cam_lerobot"
+    result = cli("demos", "export", camera_h5, "--to", "lerobot", out)
+    assert result.exit_code == 0, result.output
+    assert cli("demos", "validate", out).exit_code == 0
+    # torchcodec needs system FFmpeg libraries; PyAV (a lerobot dependency) decodes anywhere
+    dataset = LeRobotDataset("dgail/push", root=out, video_backend="pyav")
+    assert "observation.images.default" in dataset.meta.video_keys
+
+    def error(a, b):
+        return np.abs(a.astype(np.float64) - b.astype(np.float64)).mean()
+
+    for episode, t in ((0, 0), (2, 30), (3, 49)):
+        start = int(dataset.meta.episodes[episode]["dataset_from_index"])
+        item = dataset[start + t]
+        image = (item["observation.images.default"].permute(1, 2, 0).numpy() * 255).round()
+        stored = load_frames(camera_h5, episode, "default")
+        assert error(image, stored[t]) < 8  # the same image, within codec loss
+        ours = load_frames(out, episode, "default")  # our pyarrow + PyAV reader
+        assert ours.shape == (50, 24, 32, 3) and error(ours[t], stored[t]) < 8

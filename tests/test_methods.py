@@ -10,7 +10,7 @@ from dgail.checkpoints import read_checkpoint
 from dgail.data import read_demos
 from dgail.envs import VecEnv
 from dgail.runs import RunDir
-from dgail.train import METHOD_NAMES, build_config, get_method
+from dgail.methods import METHOD_NAMES, build_config, get_method
 
 TINY = {"cycles": 2, "n_envs": 2, "test_episodes": 2, "buffer_episodes": 20, "workers": 0}
 TINY_FLAGS = ["--cycles", "2", "--n-envs", "2", "--test-episodes", "2", "--workers", "0"]

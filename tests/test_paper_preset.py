@@ -5,10 +5,10 @@ import json
 
 import pytest
 
-import dgail.train as train_mod
+import dgail.methods as methods_mod
 from dgail.offpolicy import DDPG
 from dgail.sweep import Job, job_argv, make_grid
-from dgail.train import PAPER_WORKERS, build_config, paper_settings
+from dgail.methods import PAPER_WORKERS, build_config, paper_settings
 
 K = PAPER_WORKERS
 
@@ -22,7 +22,7 @@ def small_paper_preset(monkeypatch):
             settings["disc.hidden"] = (16,)
         return settings
 
-    monkeypatch.setitem(train_mod.PRESETS, "paper", small)
+    monkeypatch.setitem(methods_mod.PRESETS, "paper", small)
 
 
 @pytest.fixture
@@ -92,7 +92,7 @@ def test_one_paper_epoch_of_ddpg_her_is_the_baselines_schedule(tmp_path, cli,
 
 
 def test_every_method_has_the_preset_and_the_same_episodes_per_epoch():
-    for method in train_mod.METHOD_NAMES:
+    for method in methods_mod.METHOD_NAMES:
         config = build_config(method, "push", {}, demos="demos.h5", preset="paper")
         assert config.loop.preset == "paper"
         if method == "sgail":

@@ -18,7 +18,7 @@ import numpy as np
 from dgail.configs import check_probability
 from dgail.data import Demos
 from dgail.errors import DgailError
-from dgail.training import LoopConfig, Trainer
+from dgail.loop import LoopConfig, Trainer
 
 
 @dataclass(frozen=True)

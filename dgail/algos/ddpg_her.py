@@ -16,7 +16,7 @@ from dgail.envs import RewardFn
 from dgail.errors import DgailError
 from dgail.offpolicy import action_l2_term
 from dgail.replay import her_future_probability, sample_transitions
-from dgail.training import LoopConfig, Trainer, mean_metrics
+from dgail.loop import LoopConfig, Trainer, mean_metrics
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ from dgail.data import Demos
 from dgail.discriminator import Discriminator, DiscriminatorConfig
 from dgail.errors import DgailError
 from dgail.offpolicy import bc_term
-from dgail.training import LoopConfig, Trainer, mean_metrics
+from dgail.loop import LoopConfig, Trainer, mean_metrics
 
 REWARD_ACTIONS = ("policy", "stored")
 IM_ROWS = ("all", "demos", "exploration")

@@ -26,7 +26,7 @@ from dgail.nets import HIDDEN, Actor
 from dgail.normalizer import InputPipeline
 from dgail.offpolicy import DDPGConfig
 from dgail.replay import demo_replay
-from dgail.training import LoopConfig, Trainer
+from dgail.loop import LoopConfig, Trainer
 
 
 @dataclass(frozen=True)

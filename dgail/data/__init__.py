@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from dgail.data.hdf5 import Demos, read_demos, validate_demos
+from dgail.data.hdf5 import Demos, read_demos, read_frames, validate_demos
 from dgail.errors import DgailError
 
 
@@ -26,4 +26,16 @@ def load_demos(path: str | Path, task: str | None = None,
     return read_demos(path, task, max_episodes)
 
 
-__all__ = ["Demos", "load_demos", "read_demos", "validate_demos", "is_lerobot_dir"]
+def load_frames(path: str | Path, episode: int, camera: str):
+    """Frames (T+1, H, W, 3) uint8 of one episode and camera, from an .h5 file or a LeRobot
+    dataset directory (decoded from its video)."""
+    path = Path(path)
+    if is_lerobot_dir(path):
+        from dgail.data.lerobot import read_lerobot_frames
+
+        return read_lerobot_frames(path, episode, camera)
+    return read_frames(path, episode, camera)
+
+
+__all__ = ["Demos", "load_demos", "load_frames", "read_demos", "read_frames", "validate_demos",
+           "is_lerobot_dir"]

@@ -6,6 +6,9 @@
     /data/demo_<i>/   observations (T+1, 25), achieved_goals (T+1, 3), desired_goals (T+1, 3),
                       actions (T, 4), rewards (T,), is_success (T,), eef_pos (T+1, 3)
                       attrs: seed, success, first_success_step (1-based; -1 if never), num_samples
+    /data/demo_<i>/images/<camera>   (T+1, H, W, 3) uint8, frame t the scene at observation t;
+                      only in camera recordings, listed by the file attribute cameras (JSON:
+                      camera -> [H, W]); chunked one frame per chunk, gzip-compressed
 
 Reading never fills in a missing key: a missing or malformed key is a DgailError that names the
 file and the key.
@@ -72,6 +75,17 @@ class Demos:
     def success_rate(self) -> float:
         return float(self.attrs["success_rate"])
 
+    @property
+    def cameras(self) -> dict[str, tuple[int, int]]:
+        """Camera -> (H, W) of the frames stored with the states (none: a state-only file)."""
+        return {c: tuple(hw) for c, hw in (self.attrs.get("cameras") or {}).items()}
+
+    def frames(self, episode: int, camera: str) -> np.ndarray:
+        """(T+1, H, W, 3) uint8 frames of one episode (read from the file on demand)."""
+        from dgail.data import load_frames
+
+        return load_frames(self.path, episode, camera)
+
     def summary(self) -> dict[str, Any]:
         """What `dgail demos info` shows: size, success, action range and provenance."""
         first = np.array([_first_success(s) for s in self.is_success])
@@ -85,6 +99,7 @@ class Demos:
             "action_max": self.actions.max(axis=(0, 1)).tolist(),
             "expert": expert.get("name") if isinstance(expert, dict) else expert,
             "record_seed": self.attrs.get("record_seed"), "created": self.attrs.get("created"),
+            "cameras": {c: list(hw) for c, hw in self.cameras.items()},
         }
 
     def episode_arrays(self) -> dict[str, np.ndarray]:
@@ -99,18 +114,24 @@ def episode_stats(is_success: np.ndarray) -> tuple[int, int]:
     return int(is_success[-1] > 0.5), int(hits[0] + 1) if len(hits) else -1
 
 
-def write_demos(path: str | Path, episodes: dict[str, np.ndarray], file_attrs: dict[str, Any]) -> Path:
+def write_demos(path: str | Path, episodes: dict[str, np.ndarray], file_attrs: dict[str, Any],
+                images: dict[str, Any] | None = None) -> Path:
     """Write a complete file atomically (temp file + rename). `episodes` holds rollout arrays
-    (observation, achieved_goal, desired_goal, action, env_reward, is_success, seed)."""
+    (observation, achieved_goal, desired_goal, action, env_reward, is_success, seed); `images`
+    maps a camera to its frames, indexable by episode: images[camera][i] is (T+1, H, W, 3)."""
     import h5py
 
     path = Path(path)
+    images = images or {}
     n, horizon = episodes["action"].shape[:2]
     final = (episodes["is_success"][:, -1] > 0.5).astype(np.int64)
     attrs = {
         "format_version": FORMAT_VERSION, "episodes": n, "steps": n * horizon,
         "success_rate": float(final.mean()) if n else 0.0, **file_attrs,
     }
+    if images:
+        attrs["cameras"] = {c: list(np.asarray(frames[0]).shape[1:3]) for c, frames in
+                            images.items()}
     tmp = path.with_name(path.name + ".tmp")
     with h5py.File(tmp, "w") as f:
         for key, value in attrs.items():
@@ -126,6 +147,11 @@ def write_demos(path: str | Path, episodes: dict[str, np.ndarray], file_attrs: d
             group.attrs["success"] = success
             group.attrs["first_success_step"] = first
             group.attrs["num_samples"] = horizon
+            for camera, frames in images.items():
+                value = np.asarray(frames[i], np.uint8)
+                group.create_dataset(f"images/{camera}", data=value,
+                                     chunks=(1, *value.shape[1:]), compression="gzip",
+                                     compression_opts=4)
     os.replace(tmp, path)
     return path
 
@@ -226,6 +252,39 @@ def read_demos(path: str | Path, task: str | None = None,
                  success=np.asarray(success, np.int64), **stacked)
 
 
+def read_frames(path: str | Path, episode: int, camera: str) -> np.ndarray:
+    """Frames (T+1, H, W, 3) uint8 of episode `episode` from camera `camera` of an HDF5 file."""
+    path = Path(path)
+    with open_h5(path) as f:
+        cameras = _attrs(f).get("cameras") or {}
+        if camera not in cameras:
+            raise DgailError(f"{path}: no frames of camera {camera!r} (cameras: "
+                             f"{', '.join(cameras) or 'none, a state-only file'})")
+        key = f"data/demo_{episode}/images/{camera}"
+        if key not in f:
+            raise DgailError(f"{path}: missing dataset '{key}'")
+        return f[key][()]
+
+
+def _image_problems(path: Path, f, cameras: dict, names: list[str]) -> list[str]:
+    """Every camera dataset present with (T+1, H, W, 3) uint8 frames, T from the actions."""
+    problems = []
+    for name in names:
+        frames_expected = f["data"][name]["actions"].shape[0] + 1
+        for camera, (height, width) in cameras.items():
+            key = f"data/{name}/images/{camera}"
+            if key not in f:
+                problems.append(f"{path}: missing dataset '{key}'")
+                continue
+            shape, expected = f[key].shape, (frames_expected, height, width, 3)
+            if shape != expected:
+                problems.append(f"{path}: dataset '{key}' has shape {shape}, expected {expected}")
+            if f[key].dtype != np.uint8:
+                problems.append(f"{path}: dataset '{key}' has dtype {f[key].dtype}, "
+                                f"expected uint8")
+    return problems
+
+
 def validate_demos(path: str | Path) -> list[str]:
     """Every problem found in a file (empty list: valid). Loads it fully, then cross-checks."""
     path = Path(path)
@@ -253,4 +312,7 @@ def validate_demos(path: str | Path) -> list[str]:
         problems.append(f"{path}: 'eef_pos' differs from observations[..., :3]")
     if np.abs(demos.actions).max() > 1.0 + 1e-6:
         problems.append(f"{path}: 'actions' outside [-1, 1]")
+    if demos.cameras:
+        with open_h5(path) as f:
+            problems += _image_problems(path, f, demos.cameras, _episode_names(f, path))
     return problems

@@ -5,6 +5,9 @@ Export (needs the optional extra `dgail[lerobot]`) writes one LeRobot frame per 
     observation.eef_pos (3), action (4), next.reward (1), next.success (1), next.done (1),
     next.observation.state (25), next.observation.achieved_goal (3), next.observation.eef_pos (3),
     episode_seed (1, int64: the env reset seed, so the task can be replayed)
+and, for a camera recording, observation.images.<camera> (H, W, 3): LeRobot video features,
+encoded by lerobot's own writer, frame t the scene at observation t (the HDF5 file's last frame,
+after the final action, has no LeRobot frame),
 at fps 25 with a task string per episode, and `meta/dgail.json` with the source file's attributes
 (task, env id, success rate, expert, ...). The `next.observation.*` features keep the state after
 the last action, so an export -> import round trip is lossless.
@@ -26,6 +29,7 @@ from dgail.errors import DgailError
 
 FPS = 25
 META_FILE = "dgail.json"
+IMAGE_KEY = "observation.images."
 TASK_TEXT = {
     "push": "push the block to the goal",
     "pick-and-place": "pick up the block and place it at the goal",
@@ -78,14 +82,19 @@ def export_lerobot(h5_path: str | Path, out: str | Path, repo_id: str | None = N
     if tmp.exists():
         shutil.rmtree(tmp)
     n, horizon, act_dim = demos.actions.shape
+    features = _features(demos.observations.shape[-1], demos.desired_goals.shape[-1], act_dim)
+    for camera, (height, width) in demos.cameras.items():
+        features[IMAGE_KEY + camera] = {"dtype": "video", "shape": (height, width, 3),
+                                        "names": ["height", "width", "channels"]}
     dataset = LeRobotDataset.create(
         repo_id=repo_id or f"dgail/{demos.task}", fps=FPS, root=tmp, robot_type="fetch",
-        features=_features(demos.observations.shape[-1], demos.desired_goals.shape[-1], act_dim),
-        use_videos=False)
+        features=features, use_videos=bool(demos.cameras))
     text = TASK_TEXT.get(demos.task, demos.task)
     for i in range(n):
+        images = {IMAGE_KEY + c: demos.frames(i, c) for c in demos.cameras}
         for t in range(horizon):
             dataset.add_frame({
+                **{key: frames[t] for key, frames in images.items()},
                 "observation.state": demos.observations[i, t],
                 "observation.goal": demos.desired_goals[i, t],
                 "observation.achieved_goal": demos.achieved_goals[i, t],
@@ -196,13 +205,80 @@ def read_lerobot(root: str | Path, task: str | None = None,
     return demos
 
 
+def _video_index(root: Path, camera: str) -> tuple[dict, list[dict]]:
+    """The info.json feature of a camera, and per episode (in order) its video file and the
+    [from, to) timestamps of its frames there (meta/episodes/*.parquet)."""
+    import pyarrow.parquet as pq
+
+    info = json.loads((root / "meta" / "info.json").read_text())
+    key = IMAGE_KEY + camera
+    feature = info.get("features", {}).get(key)
+    if feature is None or feature.get("dtype") != "video":
+        raise DgailError(f"{root}: no video feature '{key}' in meta/info.json")
+    files = sorted((root / "meta" / "episodes").glob("**/*.parquet"))
+    rows = [r for path in files for r in pq.read_table(path).to_pylist()]
+    rows.sort(key=lambda r: r["episode_index"])
+    episodes = []
+    for r in rows:
+        try:
+            chunk, file = r[f"videos/{key}/chunk_index"], r[f"videos/{key}/file_index"]
+            span = (r[f"videos/{key}/from_timestamp"], r[f"videos/{key}/to_timestamp"])
+        except KeyError as exc:
+            raise DgailError(f"{root}: meta/episodes lacks {exc} for episode "
+                             f"{r['episode_index']}") from None
+        path = root / info["video_path"].format(video_key=key, chunk_index=chunk, file_index=file)
+        episodes.append({"path": path, "span": span, "length": r["length"]})
+    return feature, episodes
+
+
+def read_lerobot_frames(root: str | Path, episode: int, camera: str) -> np.ndarray:
+    """Frames (T, H, W, 3) uint8 of one episode's camera video (decoded with PyAV): frame t
+    is the scene at observation t, one per action."""
+    from dgail.render import read_video
+
+    root = Path(root)
+    _, episodes = _video_index(root, camera)
+    if not 0 <= episode < len(episodes):
+        raise DgailError(f"{root}: no episode {episode} (it holds {len(episodes)})")
+    ep = episodes[episode]
+    if not ep["path"].is_file():
+        raise DgailError(f"{root}: missing video file {ep['path']}")
+    frames = read_video(ep["path"])
+    first = int(round(ep["span"][0] * FPS))
+    return frames[first: first + ep["length"]]
+
+
 def validate_lerobot(root: str | Path) -> list[str]:
+    """Every problem found (empty: valid): the states as read_lerobot checks them, the success
+    rate, and for each camera a video file per episode whose span holds one frame per step."""
+    root = Path(root)
     try:
         demos = read_lerobot(root)
     except DgailError as exc:
         return [str(exc)]
+    problems = []
     rate = float(demos.success.mean())
     if "success_rate" in demos.attrs and abs(rate - float(demos.attrs["success_rate"])) > 1e-9:
-        return [f"{root}: meta/{META_FILE} success_rate {demos.attrs['success_rate']} but the "
-                f"episodes give {rate}"]
-    return []
+        problems.append(f"{root}: meta/{META_FILE} success_rate {demos.attrs['success_rate']} "
+                        f"but the episodes give {rate}")
+    horizon = demos.actions.shape[1]
+    for camera, (height, width) in demos.cameras.items():
+        try:
+            feature, episodes = _video_index(root, camera)
+        except DgailError as exc:
+            problems.append(str(exc))
+            continue
+        if list(feature["shape"]) != [height, width, 3]:
+            problems.append(f"{root}: feature '{IMAGE_KEY + camera}' has shape "
+                            f"{feature['shape']}, expected {[height, width, 3]}")
+        if len(episodes) != demos.n_episodes:
+            problems.append(f"{root}: {len(episodes)} episodes of camera {camera!r} videos, "
+                            f"{demos.n_episodes} of states")
+        for i, ep in enumerate(episodes):
+            frames = round((ep["span"][1] - ep["span"][0]) * FPS)
+            if not ep["path"].is_file():
+                problems.append(f"{root}: missing video file {ep['path']}")
+            elif frames != horizon:
+                problems.append(f"{root}: episode {i} of camera {camera!r} spans {frames} "
+                                f"frames, expected {horizon}")
+    return problems

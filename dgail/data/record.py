@@ -25,6 +25,7 @@ from dgail.envs import VecEnv, env_id, rollout, task_seeds
 from dgail.errors import DgailError
 from dgail.checkpoints import load_expert
 
+IMAGE_PREFIX = "image."
 KEYS = ("observation", "achieved_goal", "desired_goal", "action", "env_reward", "is_success", "seed")
 
 
@@ -41,6 +42,11 @@ class RecordConfig:
     """Keep only successful episodes (off: the paper keeps failures and reports the rate)."""
     n_envs: int = 20
     workers: int = 2
+    cameras: tuple[str, ...] = ()
+    """Cameras to render frames from ('default' = the env's viewer; a model camera name); none:
+    a state-only recording (the default, as fast as ever)."""
+    image_size: tuple[int, int] = (128, 128)
+    """Frame height, width in pixels."""
 
 
 def sha256(path: Path) -> str:
@@ -67,7 +73,10 @@ def record_demos(config: RecordConfig, out: str | Path, force: bool = False, res
     if out.exists() and not force:
         raise DgailError(f"{out}: exists; pass --force to overwrite it")
     policy = load_expert(config.task, config.expert)
-    manifest = {"config": {k: v for k, v in asdict(config).items() if k not in ("n", "workers")},
+    if config.cameras and min(config.image_size) < 1:
+        raise DgailError(f"--image-size must be positive, not {config.image_size}")
+    manifest = {"config": {k: (list(v) if isinstance(v, tuple) else v)
+                           for k, v in asdict(config).items() if k not in ("n", "workers")},
                 "expert_sha256": sha256(policy.path)}
     parts = parts_dir(out)
     batches = _open_parts(parts, manifest, resume, force)
@@ -81,6 +90,8 @@ def record_demos(config: RecordConfig, out: str | Path, force: bool = False, res
             a = policy.act(obs, goal)
             return np.clip(a + config.noise * rng.standard_normal(a.shape), -1, 1).astype(np.float32)
     on_batch(kept, attempted, successes)
+    renderer = FramePool(config.task, config.cameras, config.image_size, config.workers) \
+        if config.cameras and kept < config.n else None
     if kept < config.n:
         with VecEnv(config.task, config.n_envs, workers=config.workers) as venv:
             while kept < config.n:
@@ -89,6 +100,9 @@ def record_demos(config: RecordConfig, out: str | Path, force: bool = False, res
                 final = episodes["is_success"][:, -1] > 0.5
                 keep = final if config.only_success else np.ones(len(seeds), bool)
                 batch = {k: episodes[k][keep] for k in KEYS}
+                if renderer is not None:  # replayed and checked against the recorded states
+                    for camera, frames in renderer(batch).items():
+                        batch[IMAGE_PREFIX + camera] = frames
                 batch["attempted"] = np.asarray(len(seeds))
                 batch["successes"] = np.asarray(int(final.sum()))
                 _save_part(parts, len(batches), batch)
@@ -100,7 +114,11 @@ def record_demos(config: RecordConfig, out: str | Path, force: bool = False, res
                 if config.only_success and attempted >= 20 * config.n and kept < config.n:
                     raise DgailError(f"only {kept} successful episodes in {attempted} attempts; "
                                      f"the expert rarely succeeds on {config.task!r}")
+    if renderer is not None:
+        renderer.close()
     episodes = {k: np.concatenate([b[k] for b in batches])[: config.n] for k in KEYS}
+    images = {camera: _Episodes([b[IMAGE_PREFIX + camera] for b in batches], config.n)
+              for camera in config.cameras}
     attrs = {
         "task": config.task, "env_id": env_id(config.task), "env_kwargs": {},
         "expert": {"name": config.expert, "path": str(policy.path),
@@ -111,7 +129,7 @@ def record_demos(config: RecordConfig, out: str | Path, force: bool = False, res
         "expert_success_rate": successes / attempted if attempted else 0.0,
         "dgail_version": __version__, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
-    write_demos(out, episodes, attrs)
+    write_demos(out, episodes, attrs, images=images)
     shutil.rmtree(parts)
     return out
 
@@ -137,11 +155,84 @@ def _open_parts(parts: Path, manifest: dict, resume: bool, force: bool) -> list[
         if ".tmp" in path.name:
             continue
         with np.load(path, allow_pickle=False) as data:
-            batches.append({k: data[k] for k in data.files})
+            batch = {k: data[k] for k in data.files}
+        for frames in sorted(parts.glob(f"{path.stem}.{IMAGE_PREFIX}*.npy")):
+            # frames stay on disk (memory-mapped) until written into the final file
+            batch[frames.stem.split(".", 1)[1]] = np.load(frames, mmap_mode="r")
+        batches.append(batch)
     return batches
 
 
 def _save_part(parts: Path, index: int, batch: dict) -> None:
-    tmp = parts / f"batch_{index:06d}.tmp.npz"
-    np.savez(tmp, **batch)
-    os.replace(tmp, parts / f"batch_{index:06d}.npz")
+    """A batch of episodes: states in batch_<i>.npz, each camera's frames in their own
+    batch_<i>.image.<camera>.npy (written first: the .npz marks the batch complete)."""
+    name = f"batch_{index:06d}"
+    for key, value in batch.items():
+        if key.startswith(IMAGE_PREFIX):
+            tmp = parts / f"{name}.{key}.tmp.npy"
+            np.save(tmp, value)
+            os.replace(tmp, parts / f"{name}.{key}.npy")
+    tmp = parts / f"{name}.tmp.npz"
+    np.savez(tmp, **{k: v for k, v in batch.items() if not k.startswith(IMAGE_PREFIX)})
+    os.replace(tmp, parts / f"{name}.npz")
+
+
+class _Episodes:
+    """Episode i of a list of per-batch arrays, without concatenating them in memory."""
+
+    def __init__(self, arrays: list, n: int):
+        self.index = [(a, j) for a in arrays for j in range(len(a))][:n]
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def __getitem__(self, i: int) -> np.ndarray:
+        array, j = self.index[i]
+        return np.asarray(array[j])
+
+
+_RENDERER = None
+"""The render env of this process (one per FramePool worker)."""
+
+
+def _render_init(task, cameras, size):
+    global _RENDERER
+    from dgail.render import EpisodeRenderer
+
+    _RENDERER = EpisodeRenderer(task, cameras, size)
+
+
+def _render_one(seed, actions, observations):
+    return _RENDERER.frames(seed, actions, observations)
+
+
+class FramePool:
+    """Camera frames of recorded episodes, replayed in `workers` processes (0: this one)."""
+
+    def __init__(self, task: str, cameras, size, workers: int):
+        self.cameras = list(cameras)
+        self.pool = None
+        if workers > 0:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
+
+            self.pool = ProcessPoolExecutor(workers, mp.get_context("spawn"), _render_init,
+                                            (task, self.cameras, tuple(size)))
+        else:
+            _render_init(task, self.cameras, tuple(size))
+
+    def __call__(self, batch: dict) -> dict[str, np.ndarray]:
+        args = list(zip(batch["seed"], batch["action"], batch["observation"]))
+        if self.pool is None:
+            episodes = [_render_one(*a) for a in args]
+        else:
+            episodes = list(self.pool.map(_render_one, *zip(*args)))
+        return {c: np.stack([e[c] for e in episodes]) for c in self.cameras}
+
+    def close(self) -> None:
+        global _RENDERER
+        if self.pool is not None:
+            self.pool.shutdown()
+        elif _RENDERER is not None:
+            _RENDERER.close()
+            _RENDERER = None

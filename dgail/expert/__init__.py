@@ -8,7 +8,7 @@ from pathlib import Path
 from dgail.algos.ddpg_her import DDPGHER, HERConfig
 from dgail.envs import env_id
 from dgail.evaluation import evaluate_checkpoint
-from dgail.training import Callbacks, launch
+from dgail.loop import Callbacks, launch
 
 def train_expert(config: HERConfig, out: str | Path = "runs", run_dir: str | Path | None = None,
                  resume: str | Path | None = None, callbacks: Callbacks = Callbacks(),

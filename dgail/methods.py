@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from dgail.errors import DgailError
-from dgail.training import Callbacks, LoopConfig, launch
+from dgail.loop import Callbacks, LoopConfig, launch
 
 
 def demo_cache_dir() -> Path:
@@ -90,7 +90,7 @@ SGAIL_OPTIONS = {**LOOP_OPTIONS, **DISC_OPTIONS, "n_steps": "n_steps",
 TRAIN_LOOP = LoopConfig(n_envs=10, cycles_per_epoch=10, buffer_episodes=10_000)
 TRAIN_NORM_CLIP = 10.0
 """Inputs clipped at +-10 std, not the HER baselines' 5: at 5 the policy cannot see the block
-above ~0.35 m over the table (pick-and-place goals reach 0.45 m; docs/RESULTS.md sections 1, 8)."""
+above ~0.35 m over the table (pick-and-place goals reach 0.45 m; docs/RESULTS.md sections 1.2, 2.2.7)."""
 
 
 @dataclass(frozen=True)
@@ -117,8 +117,8 @@ def _sgail_default():
         loop, ddpg=dataclasses.replace(loop.ddpg, norm_clip=TRAIN_NORM_CLIP)))
 
 
-# `dgail train` defaults for dgail, chosen by measurement (docs/RESULTS.md, sections 4, 6, 7); the
-# dataclass defaults stay those of earlier runs so their config.json files resume faithfully.
+# `dgail train` defaults for dgail, chosen by measurement (docs/RESULTS.md section 2.2); the
+# dataclass defaults stay fixed, so that existing runs' config.json files resume faithfully.
 DGAIL_TRAIN_DEFAULTS = {"bc_weight": 1000.0, "im_rows": "demos", "target_updates": "episode",
                         "pretrain_steps": 10_000}
 
@@ -136,7 +136,7 @@ def _ddpg_gail_default():
 BC_INPUT_FRAME = "relative"
 """`dgail train --method bc` sees translation-invariant inputs by default: chosen on validation
 tasks, it cloned push better at every number of demonstrations measured (10 to 1000) and
-pick-and-place at 25 (docs/RESULTS.md section 10)."""
+pick-and-place at 25 (docs/RESULTS.md section 6)."""
 
 
 def _bc_default():
@@ -282,7 +282,7 @@ def resume_plan(resume: str | Path, epochs: int | None = None):
     """(method, config, demos) to continue run `resume`: its saved config (with `epochs`, if
     given, as the new total) and the demonstrations it was trained on."""
     from dgail.runs import RunDir
-    from dgail.training import resumed_config
+    from dgail.loop import resumed_config
 
     doc = RunDir.open(resume).config()
     method = doc.get("method", "dgail")
