@@ -364,6 +364,28 @@ def demos_table(points: dict[tuple[str, str], dict[int, list[float]]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+VIDEO_DIR = "videos"
+"""Where `dgail eval RUN --video RUN/videos` puts a run's MP4s and preview, for the report."""
+
+
+def video_previews(infos, out: Path) -> str:
+    """Copy each run's GIF previews (RUN/videos/*-preview.gif) to `out` and return a markdown
+    page embedding them, with links to the run's MP4s; '' if no run has videos."""
+    import shutil
+
+    lines = []
+    for info in sorted(infos, key=lambda i: (i.task, i.setting, i.seed)):
+        folder = Path(info.path) / VIDEO_DIR
+        for gif in sorted(folder.glob("*-preview.gif")):
+            out.mkdir(parents=True, exist_ok=True)
+            name = f"{info.task}_{info.setting}_s{info.seed}".replace(" ", "_").replace("=", "-")
+            shutil.copyfile(gif, out / f"{name}.gif")
+            videos = ", ".join(f"[{p.name}]({p.resolve()})" for p in sorted(folder.glob("*.mp4")))
+            lines += [f"### {info.task}, {info.setting}, seed {info.seed}", "",
+                      f"![{name}]({VIDEO_DIR}/{name}.gif)", "", f"MP4s: {videos or 'none'}", ""]
+    return "# Rollouts\n\n" + "\n".join(lines) if lines else ""
+
+
 def build_report(paths: list[str | Path], out: str | Path, beta: float = 0.9) -> list[Path]:
     """Every figure and table from the runs found in `paths`; returns the files written."""
     out = Path(out)
@@ -412,6 +434,10 @@ def build_report(paths: list[str | Path], out: str | Path, beta: float = 0.9) ->
     (out / "milestones.md").write_text(milestone_table(all_curves))
     write_csv(all_curves, out / "curves.csv")
     written += [out / "milestones.md", out / "curves.csv"]
+    previews = video_previews(infos, out / "videos")
+    if previews:
+        (out / "videos.md").write_text(previews)
+        written.append(out / "videos.md")
     evals = [(i, e) for i in infos for e in read_imitation_evals(i.path)]
     if evals:
         md, table = imitation_table(evals)

@@ -74,3 +74,19 @@ def test_rendering_does_not_change_the_replayed_dynamics_on_pick_and_place():
     frames = render_episodes("pick-and-place", ep["seed"], ep["action"], ep["observation"],
                              size=(16, 16))  # raises if a replayed observation differs
     assert frames["default"].shape == (2, 51, 16, 16, 3)
+
+
+def test_report_embeds_the_previews_of_filmed_runs(tmp_path, demo_file, cli):
+    run = tmp_path / "bc-run"
+    result = cli("train", "--method", "bc", "--demos", demo_file, "--epochs", "1", "--cycles",
+                 "1", "--updates", "5", "--n-envs", "2", "--test-episodes", "2", "--workers",
+                 "0", "--run-dir", run)
+    assert result.exit_code == 0, result.output
+    result = cli("eval", run, "--episodes", "2", "--workers", "0", "--video", run / "videos",
+                 "--video-episodes", "1", "--size", "32")
+    assert result.exit_code == 0, result.output
+    out = tmp_path / "report"
+    assert cli("report", run, "--out", out).exit_code == 0
+    page = (out / "videos.md").read_text()
+    gifs = list((out / "videos").glob("*.gif"))
+    assert len(gifs) == 1 and f"videos/{gifs[0].name}" in page and ".mp4" in page
