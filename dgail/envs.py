@@ -58,6 +58,11 @@ def env_id(task: str) -> str:
     return TASKS[task]
 
 
+GL_HELP = ("offscreen rendering needs an OpenGL backend for MuJoCo: on a headless Linux machine "
+           "set MUJOCO_GL=egl (Debian: apt install libegl1 libgl1-mesa-dri) or MUJOCO_GL=osmesa "
+           "(apt install libosmesa6)")
+
+
 def make_env(task: str, **kwargs):
     """A single gymnasium-robotics Fetch env for `task` (kwargs go to gymnasium.make)."""
     import gymnasium as gym
@@ -68,8 +73,6 @@ def make_env(task: str, **kwargs):
         try:  # mujoco picks its OpenGL backend (MUJOCO_GL) when imported
             import mujoco  # noqa: F401
         except (ImportError, RuntimeError, OSError) as exc:
-            from dgail.render import GL_HELP
-
             raise DgailError(f"MuJoCo cannot load with MUJOCO_GL="
                              f"{os.environ.get('MUJOCO_GL', 'unset')} ({exc}); {GL_HELP}") from None
         import gymnasium_robotics  # prints a note about Adroit envs on import

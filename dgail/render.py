@@ -19,15 +19,13 @@ from typing import Sequence
 
 import numpy as np
 
+from dgail.envs import GL_HELP
 from dgail.errors import DgailError
 
 DEFAULT_CAMERA = "default"
 """The env's own viewer camera (a free camera looking at the table), as `env.render()` uses."""
 FPS = 25
 """Fetch's render_fps (1 / dt: 20 substeps of 2 ms)."""
-GL_HELP = ("offscreen rendering needs an OpenGL backend for MuJoCo: on a headless Linux machine "
-           "set MUJOCO_GL=egl (Debian: apt install libegl1 libgl1-mesa-dri) or MUJOCO_GL=osmesa "
-           "(apt install libosmesa6)")
 
 
 class NoRendering(DgailError):

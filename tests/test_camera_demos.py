@@ -26,7 +26,7 @@ def camera_h5(tmp_path_factory):
 def test_frames_are_stored_with_the_states_and_are_the_replayed_episodes(camera_h5):
     demos = load_demos(camera_h5)
     assert demos.cameras == {"default": SIZE}
-    frames = demos.frames(1, "default")
+    frames = load_frames(camera_h5, 1, "default")
     assert frames.shape == (51, *SIZE, 3) and frames.dtype == np.uint8
     replayed = render_episodes("push", demos.seeds[1:2], demos.actions[1:2],
                                demos.observations[1:2], size=SIZE)["default"][0]

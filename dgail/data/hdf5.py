@@ -77,14 +77,9 @@ class Demos:
 
     @property
     def cameras(self) -> dict[str, tuple[int, int]]:
-        """Camera -> (H, W) of the frames stored with the states (none: a state-only file)."""
+        """Camera -> (H, W) of the frames stored with the states (none: a state-only file);
+        read them one episode at a time with dgail.data.load_frames(path, episode, camera)."""
         return {c: tuple(hw) for c, hw in (self.attrs.get("cameras") or {}).items()}
-
-    def frames(self, episode: int, camera: str) -> np.ndarray:
-        """(T+1, H, W, 3) uint8 frames of one episode (read from the file on demand)."""
-        from dgail.data import load_frames
-
-        return load_frames(self.path, episode, camera)
 
     def summary(self) -> dict[str, Any]:
         """What `dgail demos info` shows: size, success, action range and provenance."""

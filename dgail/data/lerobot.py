@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dgail.data.hdf5 import Demos, episode_stats, read_demos
+from dgail.data.hdf5 import Demos, episode_stats, read_demos, read_frames
 from dgail.errors import DgailError
 
 FPS = 25
@@ -91,7 +91,7 @@ def export_lerobot(h5_path: str | Path, out: str | Path, repo_id: str | None = N
         features=features, use_videos=bool(demos.cameras))
     text = TASK_TEXT.get(demos.task, demos.task)
     for i in range(n):
-        images = {IMAGE_KEY + c: demos.frames(i, c) for c in demos.cameras}
+        images = {IMAGE_KEY + c: read_frames(h5_path, i, c) for c in demos.cameras}
         for t in range(horizon):
             dataset.add_frame({
                 **{key: frames[t] for key, frames in images.items()},

@@ -1,0 +1,29 @@
+"""The module graph: no two modules of dgail or its CLI import each other (at any level, function
+bodies included), so every import runs one way."""
+
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def imports() -> dict[str, set[str]]:
+    graph = {}
+    for path in [*ROOT.joinpath("dgail").rglob("*.py"), *ROOT.joinpath("cli").rglob("*.py")]:
+        name = ".".join(path.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
+        deps = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                deps.add(node.module)
+                deps.update(f"{node.module}.{alias.name}" for alias in node.names)
+            elif isinstance(node, ast.Import):
+                deps.update(alias.name for alias in node.names)
+        graph[name] = deps
+    return {m: {d for d in deps if d in graph and d != m} for m, deps in graph.items()}
+
+
+def test_no_two_modules_import_each_other():
+    graph = imports()
+    assert "dgail.loop" in graph and "dgail.offpolicy" in graph["dgail.loop"]
+    mutual = sorted({tuple(sorted((a, b))) for a in graph for b in graph[a] if a in graph[b]})
+    assert mutual == []
