@@ -133,17 +133,27 @@ def demos_validate(path: Path = typer.Argument(..., help="An .h5 file or a LeRob
 @demos_app.command("export")
 @user_errors
 def demos_export(
-    path: Path = typer.Argument(..., help="An .h5 demonstration file."),
-    to: str = typer.Option("lerobot", "--to", help="Target format (lerobot)."),
-    out: Path = typer.Argument(..., help="Output LeRobot dataset directory."),
+    path: Path = typer.Argument(..., help="Demonstrations: an .h5 file or a LeRobot directory."),
+    to: str = typer.Option("lerobot", "--to", help="Target format: lerobot or hdf5."),
+    out: Path = typer.Argument(..., help="Output: a LeRobot dataset directory or an .h5 file."),
     repo_id: Optional[str] = typer.Option(None, "--repo-id", help="LeRobot repo id (local only)."),
-    force: bool = typer.Option(False, help="Replace an existing output directory."),
+    workers: int = typer.Option(2, help="--to hdf5: processes re-rendering camera frames."),
+    force: bool = typer.Option(False, help="Replace an existing output."),
 ):
-    """Export HDF5 demonstrations through the official `lerobot` package."""
-    from dgail.data.lerobot import export_lerobot
+    """Export demonstrations: to LeRobot through the official `lerobot` package, or to HDF5
+    (camera frames re-rendered from each episode's seed and actions, lossless)."""
     from dgail.errors import DgailError
 
-    if to != "lerobot":
-        raise DgailError(f"--to must be 'lerobot', not {to!r}")
-    export_lerobot(path, out, repo_id=repo_id, force=force)
-    console.print(f"wrote LeRobot dataset {out}")
+    if to == "lerobot":
+        from dgail.data.lerobot import export_lerobot
+
+        export_lerobot(path, out, repo_id=repo_id, force=force)
+        console.print(f"wrote LeRobot dataset {out}")
+    elif to == "hdf5":
+        from dgail.data.convert import export_hdf5
+
+        with console.status(f"writing {out}"):
+            export_hdf5(path, out, force=force, workers=workers)
+        print_info(out)
+    else:
+        raise DgailError(f"--to must be 'lerobot' or 'hdf5', not {to!r}")

@@ -132,3 +132,19 @@ def test_lerobot_export_carries_the_frames_as_video_that_lerobot_decodes(camera_
         assert error(image, stored[t]) < 8  # the same image, within codec loss
         ours = load_frames(out, episode, "default")  # our pyarrow + PyAV reader
         assert ours.shape == (50, 24, 32, 3) and error(ours[t], stored[t]) < 8
+    # and back to HDF5: every frame re-rendered from seed and actions, the last one too
+    back = tmp_path / "back.h5"
+    assert cli("demos", "export", out, "--to", "hdf5", back, "--workers", "0").exit_code == 0
+    assert load_demos(back).cameras == {"default": (24, 32)}
+    for episode in range(4):
+        np.testing.assert_array_equal(load_frames(back, episode, "default"),
+                                      load_frames(camera_h5, episode, "default"))
+
+
+def test_a_lerobot_directory_exports_back_to_an_equal_hdf5_file(tmp_path, cli):
+    out = tmp_path / "back.h5"
+    result = cli("demos", "export", FIXTURE, "--to", "hdf5", out, "--workers", "0")
+    assert result.exit_code == 0, result.output
+    assert cli("demos", "validate", out).exit_code == 0
+    assert_same(read_demos(out), load_demos(FIXTURE))
+    assert cli("demos", "export", FIXTURE, "--to", "hdf5", out).exit_code == 2  # no overwrite
