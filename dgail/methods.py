@@ -162,11 +162,13 @@ PAPER_DEMOS = 1000
 """Demonstrations under `--preset paper` (the paper does not say how many it used)."""
 
 
-def paper_settings(method: str, k: int = PAPER_WORKERS) -> dict[str, Any]:
+def paper_settings(method: str, k: float = PAPER_WORKERS) -> dict[str, Any]:
     """Config field -> value of `--preset paper` for `method`: the paper's section 4.2,
     Algorithm 1 and eqs. (12)-(16) where they state a value, the OpenAI-baselines HER schedule
     (baselines/her/experiment/config.py) where they do not; docs/methods.md lists each with
-    its source."""
+    its source. k may be a multiple of 0.5 (2k episodes per cycle)."""
+    if k <= 0 or (2 * k) % 1:
+        raise DgailError(f"the paper preset's k must be a positive multiple of 0.5, not {k}")
     loop = {  # baselines: n_cycles 50, buffer 1e6 transitions, norm_clip 5; paper: Adam, gamma
         "loop.cycles_per_epoch": 50, "loop.buffer_episodes": 20_000,
         "loop.ddpg.gamma": 0.98, "loop.ddpg.lr_actor": 1e-3, "loop.ddpg.lr_critic": 1e-3,
@@ -175,7 +177,8 @@ def paper_settings(method: str, k: int = PAPER_WORKERS) -> dict[str, Any]:
         "loop.ddpg.input_frame": "absolute",
     }
     # baselines: rollout_batch_size 2 episodes per worker per cycle, n_batches 40 of 256
-    offpolicy = {**loop, "loop.n_envs": 2 * k, "updates_per_cycle": 40, "batch_size": 256 * k}
+    offpolicy = {**loop, "loop.n_envs": int(2 * k), "updates_per_cycle": 40,
+                 "batch_size": int(256 * k)}
     her = {**offpolicy, "rollouts_per_cycle": 1, "her_k": 4, "noise_eps": 0.2,
            "random_eps": 0.3, "action_l2": 1.0}
     gail = {  # eq. (16) on the exploration pairs, no BC term, no pretraining; D lr 2e-3
@@ -192,8 +195,8 @@ def paper_settings(method: str, k: int = PAPER_WORKERS) -> dict[str, Any]:
         "ddpg-gail": gail,
         "ddpg-her": her,
         "ddpgfd": {**her, "demo_ratio": 1.0, "bc_weight": 0.0, "num_demos": PAPER_DEMOS},
-        # PPO's own schedule; k rollouts of 10 envs x 500 steps = k x 100 episodes per epoch
-        "sgail": {**loop, "loop.n_envs": 10, "n_steps": 500, "loop.cycles_per_epoch": k,
+        # PPO's own schedule; one rollout of 10k envs x 500 steps = k x 100 episodes per epoch
+        "sgail": {**loop, "loop.n_envs": int(10 * k), "n_steps": 500, "loop.cycles_per_epoch": 1,
                   "disc.lr": 2e-3, "num_demos": PAPER_DEMOS},
         # not in the paper: as many actor steps per epoch as the off-policy methods make
         "bc": {**offpolicy, "num_demos": PAPER_DEMOS},

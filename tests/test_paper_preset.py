@@ -108,6 +108,16 @@ def test_every_method_has_the_preset_and_the_same_episodes_per_epoch():
     assert (gail.zeta2, gail.zeta3) == (0.0, 0.0)  # DDPG-GAIL stays itself under the preset
 
 
+def test_k_may_be_a_multiple_of_one_half():
+    from dgail.errors import DgailError
+
+    settings = paper_settings("ddpg-her", 1.5)
+    assert (settings["loop.n_envs"], settings["batch_size"]) == (3, 384)  # 150 episodes/epoch
+    assert paper_settings("sgail", 1.5)["loop.n_envs"] * 500 // 50 == 150
+    with pytest.raises(DgailError, match="multiple of 0.5"):
+        paper_settings("dgail", 0.7)
+
+
 def test_an_unknown_preset_is_refused(cli, demo_file):
     result = cli("train", "--preset", "nope", "--demos", demo_file)
     assert result.exit_code == 2 and "unknown preset 'nope'" in result.output
