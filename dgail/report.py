@@ -135,11 +135,15 @@ class RunInfo:
     num_demos: int | None = None
     """The run's --num-demos (None: all the file's episodes, or a method without demos)."""
     input_frame: str = "absolute"
+    preset: str | None = None
+    """The run's `dgail train --preset` ('paper k=2': with its k, episodes per epoch / 100)."""
 
     @property
     def label(self) -> str:
-        """The method, marked when its networks saw relative inputs (--input-frame relative)."""
-        return self.method + (" relative" if self.input_frame == "relative" else "")
+        """The method, marked when its networks saw relative inputs (--input-frame relative)
+        and with the preset its config was built from."""
+        text = self.method + (" relative" if self.input_frame == "relative" else "")
+        return f"{text} {self.preset}" if self.preset else text
 
     @property
     def setting(self) -> str:
@@ -147,6 +151,17 @@ class RunInfo:
         text = self.label if self.zeta2 is None else \
             f"{self.label} z2={self.zeta2:g} z3={self.zeta3:g}"
         return text if self.num_demos is None else f"{text} n={self.num_demos}"
+
+
+def _preset_label(cfg: dict) -> str | None:
+    """'paper k=<episodes per epoch / 100>' for a run built with --preset paper, else the
+    preset's name (None without one)."""
+    preset = cfg["loop"].get("preset")
+    if preset != "paper":
+        return preset
+    loop = cfg["loop"]
+    per_cycle = loop["n_envs"] * cfg.get("rollouts_per_cycle", 1) * cfg.get("n_steps", 50) // 50
+    return f"paper k={per_cycle * loop['cycles_per_epoch'] / 100:g}"
 
 
 def find_runs(paths: list[str | Path]) -> list[RunInfo]:
@@ -169,7 +184,8 @@ def find_runs(paths: list[str | Path]) -> list[RunInfo]:
         method = cfg.get("method") or path.parent.parent.name  # runs/<method>/<task>/<run>
         frame = cfg["loop"].get("ddpg", {}).get("input_frame", "absolute")
         infos.append(RunInfo(path, method, cfg["loop"]["task"], int(cfg["loop"]["seed"]),
-                             cfg.get("zeta2"), cfg.get("zeta3"), cfg.get("num_demos"), frame))
+                             cfg.get("zeta2"), cfg.get("zeta3"), cfg.get("num_demos"), frame,
+                             _preset_label(cfg)))
     return infos
 
 

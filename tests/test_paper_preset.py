@@ -89,6 +89,9 @@ def test_one_paper_epoch_of_ddpg_her_is_the_baselines_schedule(tmp_path, cli,
     assert int(dict(zip(metrics[0].split(","), metrics[1].split(",")))["episodes"]) == K * 100
     assert counted["updates"] == 2000 and set(counted["rows"]) == {K * 256}
     assert counted["soft"] == 50
+    from dgail.report import find_runs  # the report says which preset a curve used
+
+    assert find_runs([run])[0].setting == f"ddpg-her paper k={K:g}"
 
 
 def test_every_method_has_the_preset_and_the_same_episodes_per_epoch():
