@@ -14,6 +14,7 @@ import contextlib
 import io
 import multiprocessing as mp
 import os
+import sys
 import warnings
 from dataclasses import dataclass
 from typing import Callable
@@ -63,6 +64,27 @@ GL_HELP = ("offscreen rendering needs an OpenGL backend for MuJoCo: on a headles
            "(apt install libosmesa6)")
 
 
+def import_mujoco():
+    """The mujoco module, imported the one way dgail does. MuJoCo binds its OpenGL backend when
+    first imported, to glfw unless MUJOCO_GL says otherwise, and glfw needs a display: on a
+    headless Linux machine with EGL, offscreen rendering (dgail.render) works only with
+    MUJOCO_GL=egl, so that becomes the default there (an explicit MUJOCO_GL is kept). A backend
+    that cannot load is a DgailError naming what to install."""
+    if "mujoco" not in sys.modules and "MUJOCO_GL" not in os.environ \
+            and sys.platform.startswith("linux") and not os.environ.get("DISPLAY") \
+            and not os.environ.get("WAYLAND_DISPLAY"):
+        import ctypes.util
+
+        if ctypes.util.find_library("EGL"):
+            os.environ["MUJOCO_GL"] = "egl"
+    try:
+        import mujoco
+    except (ImportError, RuntimeError, OSError) as exc:
+        raise DgailError(f"MuJoCo cannot load with MUJOCO_GL="
+                         f"{os.environ.get('MUJOCO_GL', 'unset')} ({exc}); {GL_HELP}") from None
+    return mujoco
+
+
 def make_env(task: str, **kwargs):
     """A single gymnasium-robotics Fetch env for `task` (kwargs go to gymnasium.make)."""
     import gymnasium as gym
@@ -70,11 +92,7 @@ def make_env(task: str, **kwargs):
     with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()), \
             contextlib.redirect_stderr(io.StringIO()):
         warnings.simplefilter("ignore")
-        try:  # mujoco picks its OpenGL backend (MUJOCO_GL) when imported
-            import mujoco  # noqa: F401
-        except (ImportError, RuntimeError, OSError) as exc:
-            raise DgailError(f"MuJoCo cannot load with MUJOCO_GL="
-                             f"{os.environ.get('MUJOCO_GL', 'unset')} ({exc}); {GL_HELP}") from None
+        import_mujoco()
         import gymnasium_robotics  # prints a note about Adroit envs on import
 
         gym.register_envs(gymnasium_robotics)

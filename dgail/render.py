@@ -19,7 +19,7 @@ from typing import Sequence
 
 import numpy as np
 
-from dgail.envs import GL_HELP
+from dgail.envs import GL_HELP, import_mujoco
 from dgail.errors import DgailError
 
 DEFAULT_CAMERA = "default"
@@ -34,7 +34,7 @@ class NoRendering(DgailError):
 
 def camera_names(task: str) -> list[str]:
     """Cameras a task can render from: DEFAULT_CAMERA and the model's own cameras."""
-    import mujoco
+    mujoco = import_mujoco()
 
     from dgail.envs import make_env
 
@@ -52,7 +52,7 @@ class EpisodeRenderer:
 
     def __init__(self, task: str, cameras: Sequence[str] = (DEFAULT_CAMERA,),
                  size: tuple[int, int] = (128, 128)):
-        import mujoco
+        mujoco = import_mujoco()
 
         from dgail.envs import make_env
 
@@ -74,7 +74,7 @@ class EpisodeRenderer:
             self.camera_ids[name] = cid
 
     def _frame(self, camera: str) -> np.ndarray:
-        import mujoco
+        mujoco = import_mujoco()
 
         env = self.env.unwrapped
         env.mujoco_renderer.camera_id = self.camera_ids[camera]
