@@ -11,12 +11,20 @@ the input pipeline (normalise, clip), every network's forward, backward, optimis
 zero_grad, scalar syncs (`.item()`), soft target updates, and "glue" (whatever Python runs
 between them). The matrix products alone (bench_core.gemm_floor_ms, same shapes) are the
 baseline measured in the same run.
+
+    .venv/bin/python bench/profile_update.py --run RUN [--iterations 300]
+
+profiles DDPG+HER (or DDPGfD) from the last checkpoint of a trained run instead (its networks,
+Adam moments and replay, `RUN/config.json`'s batch size), once with subnormal floats computed as
+they are and once flushed to zero (`nets.flush_denormals`, what training does): late in training
+many Adam moments are subnormal, which a fresh network does not show.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import copy
 import tempfile
 import time
 from collections import defaultdict
@@ -34,7 +42,7 @@ from dgail.data.hdf5 import write_demos
 from dgail.data import read_demos
 from dgail.envs import VecEnv, rollout, task_seeds, task_spec
 from dgail.loop import LoopConfig
-from dgail.offpolicy import DDPGConfig
+from dgail.offpolicy import DDPGConfig, split_batch
 from dgail.runs import RunDir
 
 
@@ -44,6 +52,7 @@ class Profile:
     def __init__(self):
         self.total = defaultdict(float)
         self.stack: list[list] = []
+        self.wrapped: list[tuple[object, str]] = []
 
     @contextlib.contextmanager
     def part(self, label: str):
@@ -67,6 +76,12 @@ class Profile:
                 return real(*args, **kwargs)
 
         setattr(owner, name, timed)
+        self.wrapped.append((owner, name))
+
+    def unwrap(self) -> None:
+        for owner, name in self.wrapped:
+            del owner.__dict__[name]
+        self.wrapped.clear()
 
 
 def expert_episodes(n: int = 100) -> dict[str, np.ndarray]:
@@ -78,9 +93,9 @@ def expert_episodes(n: int = 100) -> dict[str, np.ndarray]:
 
 def instrument(profile: Profile, trainer, disc=None) -> None:
     agent = trainer.agent
-    profile.wrap(trainer.replay, "sample", "replay sample + HER (numpy)")
-    if hasattr(trainer, "demo_buffer"):
-        profile.wrap(trainer.demo_buffer, "sample", "replay sample + HER (numpy)")
+    for buffer in (trainer.replay, getattr(trainer, "demo_buffer", None)):
+        for name in ("sample", "draw", "gather") if buffer is not None else ():
+            profile.wrap(buffer, name, "replay sample + HER (numpy)")
     profile.wrap(agent, "preprocess", "input pipeline (numpy)")
     for name, net in agent.modules().items():
         profile.wrap(net, "forward", f"forward: {name}")
@@ -121,7 +136,7 @@ def tensor_hooks(profile: Profile):
 
 
 def run(profile: Profile, iteration, n: int) -> float:
-    for _ in range(20):  # warm-up, not counted
+    for _ in range(2):  # warm-up, not counted
         iteration()
     profile.total.clear()
     start = time.perf_counter()
@@ -140,12 +155,69 @@ def report(title: str, profile: Profile, per_iter_ms: float, n: int, floor_ms: f
         print(f"  {label:34s} {ms:7.3f} ms  {100 * ms / per_iter_ms:5.1f} %")
 
 
+UPDATES = 40
+"""Updates per cycle in the profiles (the HER baselines' and --preset paper's)."""
+
+
+def her_cycle(trainer) -> None:
+    """A cycle's learning as DDPGHER.cycle runs it: its batches sampled in one call, the
+    updates, one soft target update."""
+    batches = split_batch(trainer.agent.to_batch(trainer.sample_batch(UPDATES)), UPDATES)
+    for batch in batches:
+        trainer.agent.update(batch, actor_terms=trainer.actor_terms)
+    trainer.agent.soft_update()
+
+
+def profile_trained_run(run_dir: str, iterations: int) -> None:
+    """DDPG+HER iterations from a trained run's last checkpoint, subnormals kept vs flushed."""
+    from dgail.loop import resumed_config
+
+    torch.set_num_threads(1)  # the flush mode is per thread: keep all work on this one
+    doc = RunDir.open(run_dir).config()
+    method = doc.get("method", "ddpg-her")
+    if method != "ddpg-her":
+        raise SystemExit(f"{run_dir}: --run profiles ddpg-her runs, this one is {method}")
+    config = resumed_config(run_dir, HERConfig)
+    trainer = DDPGHER(config, RunDir.open(run_dir))
+    trainer.resume()
+    floor = gemm_floor_ms(update_gemms(trainer.spec, batch=config.batch_size))
+    torch.set_flush_denormal(False)  # with it on, subnormals compare equal to zero
+    tiny = torch.finfo(torch.float32).tiny
+    values = [t for opt in trainer.agent.optimizers().values() for st in opt.state.values()
+              for t in (st["exp_avg"], st["exp_avg_sq"])]
+    subnormal = sum(int(((t != 0) & (t.abs() < tiny)).sum()) for t in values)
+    print(f"{run_dir}: epoch {trainer.epoch}, batch {config.batch_size}; "
+          f"{subnormal / sum(t.numel() for t in values):.1%} of the Adam moments are subnormal")
+    print(f"matrix products of one update: {floor:.2f} ms (float32)")
+    state = {name: {k: v.clone() for k, v in m.state_dict().items()}
+             for name, m in trainer.agent.modules().items()}
+    opt_state = {name: copy.deepcopy(o.state_dict()) for name, o in
+                 trainer.agent.optimizers().items()}
+    for flush in (False, True):
+        torch.set_flush_denormal(flush)
+        for name, module in trainer.agent.modules().items():
+            module.load_state_dict(state[name])
+        for name, opt in trainer.agent.optimizers().items():
+            opt.load_state_dict(opt_state[name])
+        profile = Profile()
+        instrument(profile, trainer)
+
+        cycles = max(1, iterations // UPDATES)
+        ms = run(profile, lambda: her_cycle(trainer), cycles) / UPDATES
+        report(f"DDPG+HER update, subnormals {'flushed' if flush else 'kept'}", profile, ms,
+               cycles * UPDATES, floor)
+        profile.unwrap()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--iterations", type=int, default=300)
     parser.add_argument("--batch", type=int, default=256)
+    parser.add_argument("--run", help="profile a trained ddpg-her run's last checkpoint")
     args = parser.parse_args()
     torch.manual_seed(0)
+    if args.run:
+        return profile_trained_run(args.run, args.iterations)
     episodes = expert_episodes()
     loop = LoopConfig(task="push", n_envs=2, workers=0, buffer_episodes=1000,
                       ddpg=DDPGConfig(matmul_dtype="float32"))
@@ -161,14 +233,10 @@ def main() -> None:
         profile = Profile()
         instrument(profile, her)
 
-        def her_iteration():
-            her.agent.update(her.agent.to_batch(her.sample_batch()),
-                             actor_terms=her.actor_terms)
-            her.agent.soft_update()
-
-        ms = run(profile, her_iteration, args.iterations)
-        report("DDPG+HER (one update + one soft target update)", profile, ms, args.iterations,
-               floor)
+        cycles = max(1, args.iterations // UPDATES)
+        ms = run(profile, lambda: her_cycle(her), cycles) / UPDATES
+        report(f"DDPG+HER (an update, in cycles of {UPDATES} + a soft target update)", profile,
+               ms, cycles * UPDATES, floor)
 
         demos_path = write_demos(f"{tmp}/demos.h5", episodes, {"task": "push",
                                                                "env_id": spec.env_id})
@@ -179,15 +247,14 @@ def main() -> None:
         profile = Profile()
         instrument(profile, dgail, dgail.disc)
 
-        def dgail_iteration():
-            gen = dgail.agent.to_batch(dgail.replay.sample(args.batch, dgail.rng))
-            demo = dgail.agent.to_batch(dgail.demo_buffer.sample(args.batch, dgail.rng))
-            dgail.learn(gen, demo)
+        def dgail_cycle():
+            for gen, demo in dgail.sample_batches(UPDATES):
+                dgail.learn(gen, demo)
             dgail.agent.soft_update()
 
-        ms = run(profile, dgail_iteration, args.iterations)
-        report(f"DGAIL (D step + critic and actor on {2 * args.batch} rows + soft update)",
-               profile, ms, args.iterations, floor)
+        ms = run(profile, dgail_cycle, cycles) / UPDATES
+        report(f"DGAIL (D step + critic and actor on {2 * args.batch} rows, in cycles of "
+               f"{UPDATES})", profile, ms, cycles * UPDATES, floor)
 
 
 if __name__ == "__main__":

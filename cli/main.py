@@ -13,6 +13,9 @@ from cli import expert_cmds, demos_cmds  # noqa: E402,F401
 
 
 def main() -> None:
+    from dgail.nets import flush_denormals
+
+    flush_denormals()  # before torch starts its threads, so they inherit it
     app()
 
 

@@ -23,6 +23,7 @@ from dgail.checkpoints import (load_module, load_optimizer, policy_meta,
 from dgail.envs import EPISODE_STEPS, VecEnv, rollout, task_seeds, task_spec
 from dgail.errors import DgailError
 from dgail.evaluation import evaluate_policy, ewma
+from dgail.nets import flush_denormals
 from dgail.offpolicy import DDPG, DDPGConfig
 from dgail.replay import EpisodeReplay, demo_replay
 from dgail.runs import RunDir, fork_run, new_run_dir, restore_rng, rng_state
@@ -110,6 +111,7 @@ class Trainer:
 
     def __init__(self, config, run: RunDir):
         self.config, self.run = config, run
+        flush_denormals()
         loop: LoopConfig = config.loop
         self.loop = loop
         self.spec = task_spec(loop.task)

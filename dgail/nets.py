@@ -13,7 +13,7 @@ HIDDEN = (256, 256, 256)
 def mlp(in_dim: int, out_dim: int, hidden: tuple[int, ...] = HIDDEN) -> nn.Sequential:
     layers: list[nn.Module] = []
     for width in hidden:
-        layers += [nn.Linear(in_dim, width), nn.ReLU()]
+        layers += [nn.Linear(in_dim, width), nn.ReLU(inplace=True)]  # in place: one buffer less
         in_dim = width
     layers.append(nn.Linear(in_dim, out_dim))
     return nn.Sequential(*layers)
@@ -24,6 +24,8 @@ def run_mlp(net: nn.Sequential, x: torch.Tensor) -> torch.Tensor:
     (so Q-values and logits keep full precision when the matmuls run in bfloat16)."""
     for layer in net[:-1]:
         x = layer(x)
+    if not torch.is_autocast_enabled(x.device.type):
+        return net[-1](x)
     with torch.autocast(x.device.type, enabled=False):
         return net[-1](x.float())
 
@@ -47,6 +49,20 @@ def adam(net: torch.nn.Module, lr: float, betas: tuple[float, float]) -> torch.o
     7-20 % of a batch-256 DDPG update, bench/bench_optimizer.py). A checkpoint's saved param
     groups keep the implementation it was trained with on resume."""
     return torch.optim.Adam(net.parameters(), lr, betas=tuple(betas), fused=True)
+
+
+def flush_denormals() -> None:
+    """Compute float32 values below 1.2e-38 as zero (FTZ/DAZ) on this thread, and in the
+    threads it starts later (torch's OpenMP pool inherits it if this runs before the first
+    parallel op, so the CLI calls it at start).
+
+    Adam's running moments of weights whose gradient stays ~0 (units a ReLU switched off) decay
+    geometrically into the subnormal range and stay there for thousands of steps: in a
+    DDPG+HER checkpoint at 10 000 episodes a fifth of all optimiser entries were subnormal, and
+    every operation on one costs ~100 cycles, so the critic's Adam step ran 24x slower than on
+    normal numbers (bench/profile_update.py --checkpoint). Flushing them changes no parameter:
+    such a moment moves a weight by < 1e-30."""
+    torch.set_flush_denormal(True)
 
 
 ACTOR_OUTPUTS = ("tanh", "clip")
@@ -81,7 +97,9 @@ class StateActionMLP(nn.Module):
         self.max_action = max_action
 
     def forward(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        return run_mlp(self.net, torch.cat([x, action / self.max_action], dim=-1)).squeeze(-1)
+        if self.max_action != 1.0:  # Fetch's bound is 1: skip a no-op pass over the actions
+            action = action / self.max_action
+        return run_mlp(self.net, torch.cat([x, action], dim=-1)).squeeze(-1)
 
 
 class Critic(StateActionMLP):

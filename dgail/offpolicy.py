@@ -76,6 +76,16 @@ class DDPGConfig:
         return self.target_clip if self.target_clip is not None else (-1.0 / (1.0 - self.gamma), 0.0)
 
 
+def split_batch(batch: Batch, n: int) -> list[Batch]:
+    """`batch` as n equal blocks of consecutive rows (views, no copies): the batches of a cycle
+    that were sampled and preprocessed in one call."""
+    rows = len(batch["x"])
+    if rows % n:
+        raise ValueError(f"cannot split {rows} rows into {n} equal batches")
+    size = rows // n
+    return [{k: v[i * size:(i + 1) * size] for k, v in batch.items()} for i in range(n)]
+
+
 def best_matmul_dtype() -> str:
     """'bfloat16' where the CPU has native bf16 matrix units (AMX or AVX512-BF16), else 'float32'."""
     try:
@@ -305,8 +315,9 @@ class DDPG:
     def soft_update(self) -> None:
         tau = 1.0 - self.config.polyak
         for net, target in ((self.actor, self.actor_target), (self.critic, self.critic_target)):
-            for p, tp in zip(net.parameters(), target.parameters()):
-                tp.mul_(1.0 - tau).add_(p, alpha=tau)
+            targets = list(target.parameters())
+            torch._foreach_mul_(targets, 1.0 - tau)
+            torch._foreach_add_(targets, list(net.parameters()), alpha=tau)
 
     # ------------------------------------------------------------------ state for checkpoints
     def modules(self) -> dict[str, torch.nn.Module]:

@@ -6,7 +6,8 @@ achieved later in the same episode is three array operations (Andrychowicz et al
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 
@@ -24,6 +25,59 @@ def her_future_probability(k: int) -> float:
     return 1.0 - 1.0 / (1.0 + k) if k > 0 else 0.0
 
 
+@dataclass(frozen=True)
+class Draw:
+    """The random part of sampling one batch: which (episode, t) rows, which of them get a goal
+    from a later step, and from which step. Drawing is separate from gathering the arrays so a
+    trainer can draw every batch of a cycle in order (the same random stream as sampling them
+    one by one) and gather and preprocess them all in one call."""
+
+    ep: np.ndarray
+    t: np.ndarray
+    relabel: np.ndarray
+    future_t: np.ndarray
+
+
+def draw_transitions(n_episodes: int, horizon: int, batch_size: int, rng: np.random.Generator,
+                     future_p: float = 0.0) -> Draw:
+    """Uniform (episode, t) from the first `n_episodes` rows; with probability `future_p` a row is
+    relabelled with the achieved goal of a uniformly chosen later step t+1..T ('future')."""
+    if n_episodes <= 0:
+        raise ValueError("cannot sample from an empty replay buffer")
+    ep = rng.integers(0, n_episodes, size=batch_size)
+    t = rng.integers(0, horizon, size=batch_size)
+    relabel = rng.random(batch_size) < future_p
+    future_t = t + 1 + (rng.random(batch_size) * (horizon - t)).astype(np.int64)
+    return Draw(ep, t, relabel, future_t)
+
+
+def gather_transitions(episodes: dict[str, np.ndarray], draws: Draw | Sequence[Draw],
+                       compute_reward: ComputeReward | None = None) -> dict[str, np.ndarray]:
+    """The transitions of one or several draws, their rows one draw after another: obs, obs_next,
+    ag, ag_next, goal (relabelled where drawn), action, reward if `compute_reward` is given
+    (recomputed from the achieved goal after the step and the goal, so relabelled rewards are
+    consistent), and the indices: episode_index, t, relabelled."""
+    if isinstance(draws, Draw):
+        draws = [draws]
+    ep, t, relabel, future_t = (np.concatenate([getattr(d, f) for d in draws])
+                                for f in ("ep", "t", "relabel", "future_t"))
+    batch = {
+        "obs": episodes["observation"][ep, t],
+        "obs_next": episodes["observation"][ep, t + 1],
+        "ag": episodes["achieved_goal"][ep, t],
+        "ag_next": episodes["achieved_goal"][ep, t + 1],
+        "goal": episodes["desired_goal"][ep, t],
+        "action": episodes["action"][ep, t],
+        "episode_index": ep,
+        "t": t,
+    }
+    batch["goal"][relabel] = episodes["achieved_goal"][ep[relabel], future_t[relabel]]
+    batch["relabelled"] = relabel
+    if compute_reward is not None:
+        batch["reward"] = np.asarray(compute_reward(batch["ag_next"], batch["goal"]), np.float32)
+    return batch
+
+
 def sample_transitions(
     episodes: dict[str, np.ndarray],
     n_episodes: int,
@@ -32,36 +86,10 @@ def sample_transitions(
     future_p: float = 0.0,
     compute_reward: ComputeReward | None = None,
 ) -> dict[str, np.ndarray]:
-    """Uniform transitions from the first `n_episodes` rows of `episodes`.
-
-    With probability `future_p` a transition's goal is replaced by the achieved goal of a later
-    step (t+1..T) of the same episode ('future' strategy). If `compute_reward` is given the reward
-    is recomputed from (achieved_goal after the step, goal), so relabelled rewards are consistent.
-    Returns obs, obs_next, ag, ag_next, goal, action, and reward if computed; also the sampled
-    (episode, t) indices and which rows were relabelled.
-    """
-    if n_episodes <= 0:
-        raise ValueError("cannot sample from an empty replay buffer")
-    horizon = episodes["action"].shape[1]
-    ep = rng.integers(0, n_episodes, size=batch_size)
-    t = rng.integers(0, horizon, size=batch_size)
-    batch = {
-        "obs": episodes["observation"][ep, t],
-        "obs_next": episodes["observation"][ep, t + 1],
-        "ag": episodes["achieved_goal"][ep, t],
-        "ag_next": episodes["achieved_goal"][ep, t + 1],
-        "goal": episodes["desired_goal"][ep, t].copy(),
-        "action": episodes["action"][ep, t],
-        "episode_index": ep,
-        "t": t,
-    }
-    relabel = rng.random(batch_size) < future_p
-    future_t = t + 1 + (rng.random(batch_size) * (horizon - t)).astype(np.int64)
-    batch["goal"][relabel] = episodes["achieved_goal"][ep[relabel], future_t[relabel]]
-    batch["relabelled"] = relabel
-    if compute_reward is not None:
-        batch["reward"] = np.asarray(compute_reward(batch["ag_next"], batch["goal"]), np.float32)
-    return batch
+    """One batch of uniform transitions from the first `n_episodes` rows of `episodes`, goals
+    relabelled 'future' with probability `future_p` (draw_transitions + gather_transitions)."""
+    draw = draw_transitions(n_episodes, episodes["action"].shape[1], batch_size, rng, future_p)
+    return gather_transitions(episodes, draw, compute_reward)
 
 
 class EpisodeReplay:
@@ -93,6 +121,13 @@ class EpisodeReplay:
 
     def sample(self, batch_size, rng, future_p=0.0, compute_reward=None) -> dict[str, np.ndarray]:
         return sample_transitions(self.data, len(self), batch_size, rng, future_p, compute_reward)
+
+    def draw(self, batch_size: int, rng: np.random.Generator, future_p: float = 0.0) -> Draw:
+        return draw_transitions(len(self), self.horizon, batch_size, rng, future_p)
+
+    def gather(self, draws: Draw | Sequence[Draw],
+               compute_reward: ComputeReward | None = None) -> dict[str, np.ndarray]:
+        return gather_transitions(self.data, draws, compute_reward)
 
 
 def demo_replay(demos: "Demos", task: str, num_demos: int | None) -> tuple[EpisodeReplay, float]:

@@ -64,14 +64,16 @@ def test_bc_fits_the_demonstrated_actions(tmp_path, demo_file):
 
 
 def _spy(buffer, seen):
-    real = buffer.sample
+    """Record every batch a trainer gathers from `buffer` (a cycle gathers all its batches in
+    one call)."""
+    real = buffer.gather
 
     def sample(*args, **kwargs):
         out = real(*args, **kwargs)
         seen.append(out)
         return out
 
-    buffer.sample = sample
+    buffer.gather = sample
 
 
 def _check_relabelled(samples, episodes, share):
@@ -102,7 +104,7 @@ def test_bc_relabels_demonstration_goals_within_their_own_episode(tmp_path, demo
     seen = []
     _spy(trainer.demo_buffer, seen)
     trainer.cycle()
-    assert len(seen) == 4
+    assert [len(s["obs"]) for s in seen] == [4 * 128]
     _check_relabelled(seen, trainer.demo_buffer.data, 0.5)
 
 
@@ -120,7 +122,7 @@ def test_dgail_relabels_demo_pairs_and_optionally_its_own(tmp_path, demo_file, g
     _spy(trainer.replay, gen_seen)
     with VecEnv("push", 2, workers=0) as trainer.venv:
         trainer.cycle()
-    assert len(demo_seen) == len(gen_seen) == 3
+    assert [len(s["obs"]) for s in demo_seen + gen_seen] == [3 * 128, 3 * 128]
     _check_relabelled(demo_seen, trainer.demo_buffer.data, 0.8)
     gen_relabelled = np.concatenate([s["relabelled"] for s in gen_seen])
     assert gen_relabelled.mean() == gen_relabel

@@ -182,3 +182,26 @@ def test_a_numeric_option_out_of_range_is_exit_2_before_anything_is_written(
     result = cli("train", "--method", method, *demo_args, flag, value, "--run-dir", run)
     assert result.exit_code == 2, result.output
     assert "must be" in result.output and not run.exists()
+
+
+def test_ddpgfd_cycle_of_batches_equals_its_batches_one_by_one(tmp_path, demo_file):
+    """A cycle's n mixed batches from one call: each block is what n single-batch calls return."""
+    import copy
+
+    from dgail.algos.ddpgfd import DDPGfD
+    from dgail.configs import to_dict
+
+    config = build_config("ddpgfd", "push", {**TINY, "batch_size": 24, "demo_ratio": 0.5},
+                          demos="x")
+    trainer = DDPGfD(config, RunDir.create(tmp_path / "r", to_dict(config)),
+                     read_demos(demo_file))
+    with VecEnv("push", 2, workers=0) as trainer.venv:
+        trainer.collect(0.2, 0.3)
+    start = copy.deepcopy(trainer.rng)
+    one_by_one = [trainer.sample_batch() for _ in range(3)]
+    trainer.rng = start
+    at_once = trainer.sample_batch(3)
+    for i, batch in enumerate(one_by_one):
+        assert batch["is_demo"].tolist() == [0.0] * 24 + [1.0] * 12
+        for key, value in batch.items():
+            np.testing.assert_array_equal(value, at_once[key][36 * i:36 * (i + 1)], err_msg=key)

@@ -55,3 +55,19 @@ def test_ring_buffer_keeps_latest_episodes_in_order():
     assert len(replay) == 3 and replay.total_stored == 5
     recent = replay.recent(3)
     np.testing.assert_array_equal(recent["achieved_goal"][:, 0, 0], [2, 3, 4])
+
+
+def test_a_cycle_gathered_at_once_equals_its_batches_sampled_one_by_one():
+    """Trainers draw every batch of a cycle in order and gather (and preprocess) them in one call:
+    the rows and the random stream must be exactly those of sampling batch by batch."""
+    compute_reward = RewardFn("push")
+    replay = EpisodeReplay(8, T, {"observation": 25, "achieved_goal": 3, "desired_goal": 3,
+                                  "action": 4})
+    replay.store(fake_episodes(6))
+    one_rng, cycle_rng = np.random.default_rng(5), np.random.default_rng(5)
+    one_by_one = [replay.sample(32, one_rng, 0.8, compute_reward) for _ in range(4)]
+    at_once = replay.gather([replay.draw(32, cycle_rng, 0.8) for _ in range(4)], compute_reward)
+    for i, batch in enumerate(one_by_one):
+        for key, value in batch.items():
+            np.testing.assert_array_equal(value, at_once[key][32 * i:32 * (i + 1)], err_msg=key)
+    assert one_rng.random() == cycle_rng.random()  # the streams continue alike

@@ -19,6 +19,7 @@ from dgail.configs import check_probability
 from dgail.data import Demos
 from dgail.errors import DgailError
 from dgail.loop import LoopConfig, Trainer
+from dgail.offpolicy import split_batch
 
 
 @dataclass(frozen=True)
@@ -52,8 +53,9 @@ class BC(Trainer):
 
     def cycle(self) -> dict[str, float]:
         cfg = self.config
-        losses = []
-        for _ in range(cfg.updates_per_cycle):
-            sample = self.demo_buffer.sample(cfg.batch_size, self.rng, cfg.demo_relabel)
-            losses.append(self.agent.bc_step(self.agent.to_batch(sample)))
+        n = cfg.updates_per_cycle
+        draws = [self.demo_buffer.draw(cfg.batch_size, self.rng, cfg.demo_relabel)
+                 for _ in range(n)]
+        batches = split_batch(self.agent.to_batch(self.demo_buffer.gather(draws)), n)
+        losses = [self.agent.bc_step(batch) for batch in batches]
         return {"train/loss/bc": float(np.mean(losses))}

@@ -14,7 +14,7 @@ import numpy as np
 from dgail.configs import check_probability
 from dgail.envs import RewardFn
 from dgail.errors import DgailError
-from dgail.offpolicy import action_l2_term
+from dgail.offpolicy import action_l2_term, split_batch
 from dgail.replay import her_future_probability, sample_transitions
 from dgail.loop import LoopConfig, Trainer, mean_metrics
 
@@ -59,17 +59,18 @@ class DDPGHER(Trainer):
         for _ in range(cfg.rollouts_per_cycle):
             episodes = self.collect(cfg.noise_eps, cfg.random_eps)
             self._update_normalizers(episodes)
-        metrics = []
-        for _ in range(cfg.updates_per_cycle):
-            metrics.append(self.agent.update(self.agent.to_batch(self.sample_batch()),
-                                             actor_terms=self.actor_terms))
+        n = cfg.updates_per_cycle
+        metrics = [self.agent.update(batch, actor_terms=self.actor_terms)
+                   for batch in split_batch(self.agent.to_batch(self.sample_batch(n)), n)]
         self.agent.soft_update()
         return mean_metrics(metrics, "train/")
 
-    def sample_batch(self) -> dict[str, np.ndarray]:
-        """One HER-relabelled batch with the env's reward recomputed (DDPGfD adds demos)."""
+    def sample_batch(self, n: int = 1) -> dict[str, np.ndarray]:
+        """n HER-relabelled batches with the env's reward recomputed, one after another in each
+        array (DDPGfD adds demos), drawn in the order n calls for one batch would draw them."""
         cfg = self.config
-        return self.replay.sample(cfg.batch_size, self.rng, self.future_p, self.compute_reward)
+        draws = [self.replay.draw(cfg.batch_size, self.rng, self.future_p) for _ in range(n)]
+        return self.replay.gather(draws, self.compute_reward)
 
     def _update_normalizers(self, episodes) -> None:
         """Statistics over the new episodes' transitions with HER goals, as the baselines do."""

@@ -56,13 +56,20 @@ class DDPGfD(DDPGHER):
         if config.bc_weight > 0:
             self.actor_terms = [*self.actor_terms, bc_term(config.bc_weight, config.q_filter)]
 
-    def sample_batch(self) -> dict[str, np.ndarray]:
+    def sample_batch(self, n: int = 1) -> dict[str, np.ndarray]:
+        """n batches, each batch_size exploration rows then demo_batch demonstration rows."""
         cfg = self.config
-        gen = self.replay.sample(cfg.batch_size, self.rng, self.future_p, self.compute_reward)
         relabel = self.future_p if cfg.demo_relabel is None else cfg.demo_relabel
-        demo = self.demo_buffer.sample(self.demo_batch, self.rng, relabel, self.compute_reward)
-        keys = ("obs", "obs_next", "ag_next", "goal", "action", "reward")
-        batch = {k: np.concatenate([gen[k], demo[k]]) for k in keys}
-        batch["is_demo"] = np.concatenate([np.zeros(len(gen["obs"]), np.float32),
-                                           np.ones(len(demo["obs"]), np.float32)])
-        return batch
+        gen_draws, demo_draws = [], []
+        for _ in range(n):
+            gen_draws.append(self.replay.draw(cfg.batch_size, self.rng, self.future_p))
+            demo_draws.append(self.demo_buffer.draw(self.demo_batch, self.rng, relabel))
+        gen = self.replay.gather(gen_draws, self.compute_reward)
+        demo = self.demo_buffer.gather(demo_draws, self.compute_reward)
+        gen["is_demo"] = np.zeros(n * cfg.batch_size, np.float32)
+        demo["is_demo"] = np.ones(n * self.demo_batch, np.float32)
+        keys = ("obs", "obs_next", "ag_next", "goal", "action", "reward", "is_demo")
+        return {k: np.concatenate([gen[k].reshape(n, cfg.batch_size, -1),
+                                   demo[k].reshape(n, self.demo_batch, -1)], axis=1)
+                .reshape(n * (cfg.batch_size + self.demo_batch), *gen[k].shape[1:])
+                for k in keys}

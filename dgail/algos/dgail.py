@@ -23,7 +23,7 @@ from dgail.configs import check_probability
 from dgail.data import Demos
 from dgail.discriminator import Discriminator, DiscriminatorConfig
 from dgail.errors import DgailError
-from dgail.offpolicy import bc_term
+from dgail.offpolicy import bc_term, split_batch
 from dgail.loop import LoopConfig, Trainer, mean_metrics
 
 REWARD_ACTIONS = ("policy", "stored")
@@ -146,15 +146,23 @@ class DGAIL(Trainer):
         k = self.loop.n_envs if cfg.target_updates == "episode" else 1
         soft_after = {round((j + 1) * cfg.updates_per_cycle / k) - 1 for j in range(k)}
         metrics = []
-        for it in range(cfg.updates_per_cycle):
-            gen = self.agent.to_batch(self.replay.sample(cfg.batch_size, self.rng,
-                                                         cfg.gen_relabel))
-            demo = self.agent.to_batch(self.demo_buffer.sample(self.demo_batch, self.rng,
-                                                               cfg.demo_relabel))
+        for it, (gen, demo) in enumerate(self.sample_batches(cfg.updates_per_cycle)):
             metrics.append(self.learn(gen, demo))
             if it in soft_after:
                 self.agent.soft_update()
         return mean_metrics(metrics, "train/")
+
+    def sample_batches(self, n: int) -> list[tuple[dict, dict]]:
+        """n pairs (B exploration pairs, B * demo_ratio demonstration pairs), drawn in the order
+        n one-pair samples would draw them, gathered and preprocessed in one call per buffer."""
+        cfg = self.config
+        gen_draws, demo_draws = [], []
+        for _ in range(n):
+            gen_draws.append(self.replay.draw(cfg.batch_size, self.rng, cfg.gen_relabel))
+            demo_draws.append(self.demo_buffer.draw(self.demo_batch, self.rng, cfg.demo_relabel))
+        gen = split_batch(self.agent.to_batch(self.replay.gather(gen_draws)), n)
+        demo = split_batch(self.agent.to_batch(self.demo_buffer.gather(demo_draws)), n)
+        return list(zip(gen, demo))
 
     def learn(self, gen: dict, demo: dict) -> dict[str, float]:
         """One learning iteration on B exploration pairs `gen` and B demonstration pairs `demo`."""
