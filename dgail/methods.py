@@ -152,7 +152,7 @@ def _her_default(cls):
                        batch_size=256)
 
 
-PAPER_WORKERS = 2
+PAPER_WORKERS = 1.5
 """k of `--preset paper`: the paper's "epoch of 100 episodes" read as the OpenAI-baselines HER
 logger's per-worker count with k workers, i.e. k x 100 episodes per epoch and every update on
 k x 256 samples per buffer (k workers' gradients averaged). k is fixed by reproducing the
