@@ -13,7 +13,7 @@ HIDDEN = (256, 256, 256)
 def mlp(in_dim: int, out_dim: int, hidden: tuple[int, ...] = HIDDEN) -> nn.Sequential:
     layers: list[nn.Module] = []
     for width in hidden:
-        layers += [nn.Linear(in_dim, width), nn.ReLU(inplace=True)]  # in place: one buffer less
+        layers += [nn.Linear(in_dim, width), nn.ReLU()]
         in_dim = width
     layers.append(nn.Linear(in_dim, out_dim))
     return nn.Sequential(*layers)
