@@ -110,6 +110,50 @@ def print_info(path: Path) -> None:
     console.print(table)
 
 
+@demos_app.command("compare")
+@user_errors
+def demos_compare(
+    path: Path = typer.Argument(..., help="Demonstrations to measure (.h5 or LeRobot)."),
+    reference: Path = typer.Argument(..., help="Demonstrations of the same tasks to measure "
+                                               "against (the same record --seed)."),
+    episodes: int = typer.Option(500, help="The first N common episodes."),
+    json_out: Optional[Path] = typer.Option(None, "--json", help="Also write the numbers here."),
+):
+    """Trajectory MSE of PATH against REFERENCE on the same tasks, in every reading of the
+    paper's MSE (cm^2, per coordinate, m^2, successful tasks only, median, RMSE), with success
+    and completion time: e.g. the expert against a noisier run of itself."""
+    import json
+
+    from dgail.data import load_demos
+    from dgail.evaluation import compare_demos
+
+    result = compare_demos(load_demos(path), load_demos(reference), episodes)
+    table = Table(title=f"{path} against {reference} ({result['episodes']} tasks)")
+    table.add_column("reading")
+    table.add_column("value", justify="right")
+    for key, label in [("mse_cm2", "MSE, cm^2 (dgail's)"),
+                       ("mse_cm2_per_coordinate", "MSE per coordinate, cm^2"),
+                       ("mse_m2", "MSE, m^2"),
+                       ("mse_cm2_both_successful", "MSE, cm^2, tasks both succeed"),
+                       ("mse_cm2_median", "median task MSE, cm^2"),
+                       ("rmse_cm", "mean task RMSE, cm")]:
+        table.add_row(label, f"{result[key]:.4g}")
+    table.add_row("tasks both succeed", str(result["both_successful_tasks"]))
+    table.add_row("success rate / reference", f"{100 * result['success_rate']:.1f} % / "
+                                              f"{100 * result['reference_success_rate']:.1f} %")
+    table.add_row("completion time / reference", f"{result['completion_time']:.2f} / "
+                                                 f"{result['reference_completion_time']:.2f}")
+    console.print(table)
+    if json_out is not None:
+        if json_out.exists():
+            err_console.print(f"[bold red]error:[/] {escape(str(json_out))} exists; not "
+                              "overwritten", highlight=False)
+            raise typer.Exit(2)
+        json_out.parent.mkdir(parents=True, exist_ok=True)
+        json_out.write_text(json.dumps(result, indent=2) + "\n")
+        console.print(f"wrote {json_out}")
+
+
 @demos_app.command("validate")
 @user_errors
 def demos_validate(path: Path = typer.Argument(..., help="An .h5 file or a LeRobot directory.")):

@@ -250,4 +250,10 @@ def print_imitation_table(result: dict) -> None:
                   f"{100 * result['demo_success_rate']:.1f} %")
     console.print(table)
     console.print(f"policy: {result['policy']}  (a task never completed counts as 50 steps)")
+    r = result.get("mse_readings")
+    if r:  # the paper states no MSE convention: the other readings of it
+        console.print(f"MSE read otherwise: {r['mse_cm2_per_coordinate']:.3f} cm² per coordinate, "
+                      f"{r['mse_m2']:.5f} m², {r['mse_cm2_both_successful']:.3f} cm² on the "
+                      f"{r['both_successful_tasks']} tasks both succeed, mean task RMSE "
+                      f"{r['rmse_cm']:.3f} cm")
 

@@ -95,6 +95,55 @@ def trajectory_mse_cm2(policy_eef: np.ndarray, demo_eef: np.ndarray) -> np.ndarr
     return (diff ** 2).sum(-1).mean(-1)
 
 
+def mse_readings(eef: np.ndarray, reference_eef: np.ndarray, success: np.ndarray,
+                 reference_success: np.ndarray) -> dict[str, float]:
+    """The trajectory MSE of two end-effector path sets (N, T+1, 3, metres) in the readings the
+    paper's "MSE" may have (it states no convention): ours, cm^2 of the squared Euclidean
+    distance per step (`trajectory_mse_cm2`), mean over tasks; the same per coordinate (/3); in
+    m^2; over only the tasks both succeed at (final step); the median task; and the root of
+    each task's MSE in cm, mean over tasks."""
+    mse = trajectory_mse_cm2(eef, reference_eef)
+    both = (np.asarray(success)[:, -1] > 0.5) & (np.asarray(reference_success)[:, -1] > 0.5)
+    return {
+        "mse_cm2": float(mse.mean()),
+        "mse_cm2_per_coordinate": float(mse.mean() / 3.0),
+        "mse_m2": float(mse.mean() / M_TO_CM ** 2),
+        "mse_cm2_both_successful": float(mse[both].mean()) if both.any() else float("nan"),
+        "both_successful_tasks": int(both.sum()),
+        "mse_cm2_median": float(np.median(mse)),
+        "rmse_cm": float(np.sqrt(mse).mean()),
+    }
+
+
+def compare_demos(demos, reference, episodes: int = 500) -> dict:
+    """Two demonstration sets of the same task recorded on the same tasks (reset seeds), e.g. the
+    expert against another, noisier run of itself: `mse_readings`, success and completion time
+    of each, over the first `episodes` common episodes."""
+    from dgail.errors import DgailError
+
+    if demos.task != reference.task:
+        raise DgailError(f"{demos.path} is {demos.task!r}, {reference.path} is "
+                         f"{reference.task!r}: compare demonstrations of one task")
+    n = min(episodes, demos.n_episodes, reference.n_episodes)
+    if n < 1:
+        raise DgailError(f"{demos.path}, {reference.path}: no episodes to compare")
+    if not np.array_equal(demos.seeds[:n], reference.seeds[:n]):
+        first = int(np.flatnonzero(demos.seeds[:n] != reference.seeds[:n])[0])
+        raise DgailError(f"{demos.path} and {reference.path} were recorded on other tasks: "
+                         f"episode {first} has seed {int(demos.seeds[first])} against "
+                         f"{int(reference.seeds[first])} (record both with the same --seed)")
+    stats, ref_stats = success_stats(demos.is_success[:n]), success_stats(reference.is_success[:n])
+    return {
+        "task": demos.task, "demos": str(demos.path), "reference": str(reference.path),
+        "episodes": int(n),
+        **mse_readings(demos.eef_pos[:n], reference.eef_pos[:n], demos.is_success[:n],
+                       reference.is_success[:n]),
+        "success_rate": stats["success_rate"], "completion_time": stats["completion_time"],
+        "reference_success_rate": ref_stats["success_rate"],
+        "reference_completion_time": ref_stats["completion_time"],
+    }
+
+
 def imitation_metrics(policy: str, demos, episodes: int = 500, n_envs: int = 20,
                       workers: int | None = None, keep_trajectories: int = 3) -> dict:
     """Paper 4.3.2: run `policy` on the recorded tasks of the first `episodes` demonstrations
@@ -117,6 +166,7 @@ def imitation_metrics(policy: str, demos, episodes: int = 500, n_envs: int = 20,
         raise DgailError(f"{demos.path}: replaying the recorded seeds gives other goals; the "
                          f"dataset's seeds do not reproduce its tasks")
     mse = trajectory_mse_cm2(eef, demos.eef_pos[:n])
+    readings = mse_readings(eef, demos.eef_pos[:n], out["is_success"], demos.is_success[:n])
     policy_stats = success_stats(out["is_success"])
     demo_stats = success_stats(demos.is_success[:n])
     trajectories = [{"seed": int(seeds[i]), "goal": goals[i].tolist(),
@@ -131,5 +181,6 @@ def imitation_metrics(policy: str, demos, episodes: int = 500, n_envs: int = 20,
         "success_rate": policy_stats["success_rate"],
         "demo_completion_time": demo_stats["completion_time"],
         "demo_success_rate": demo_stats["success_rate"],
+        "mse_readings": readings,
         "trajectories": trajectories,
     }

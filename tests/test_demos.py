@@ -182,3 +182,50 @@ def test_the_data_layer_loads_no_trainer():
     for trainer in ("dgail.loop", "dgail.offpolicy", "dgail.expert", "dgail.methods",
                     "dgail.algos", "dgail.discriminator"):
         assert trainer not in loaded
+
+
+def test_mse_readings_are_the_stated_conversions():
+    from dgail.evaluation import mse_readings
+
+    reference = np.zeros((3, 51, 3))
+    eef = reference.copy()
+    eef[0, 1:, 0] = 0.01  # 1 cm off at every compared step: 1 cm^2
+    eef[1, 1:, 1] = 0.02  # 2 cm: 4 cm^2
+    eef[2, 1:, 2] = 0.03  # 3 cm: 9 cm^2
+    success = np.ones((3, 50))
+    success[2, -1] = 0  # task 2 fails at the last step
+    r = mse_readings(eef, reference, success, np.ones((3, 50)))
+    assert r["mse_cm2"] == pytest.approx(14 / 3)
+    assert r["mse_cm2_per_coordinate"] == pytest.approx(14 / 9)
+    assert r["mse_m2"] == pytest.approx(14 / 3 * 1e-4)
+    assert r["both_successful_tasks"] == 2 and r["mse_cm2_both_successful"] == pytest.approx(2.5)
+    assert r["mse_cm2_median"] == pytest.approx(4.0) and r["rmse_cm"] == pytest.approx(2.0)
+
+
+def test_demos_compare_the_expert_against_a_noisy_run_of_itself(push_demos, tmp_path, cli):
+    import json
+
+    same = cli("demos", "compare", push_demos, push_demos, "--json", tmp_path / "same.json")
+    assert same.exit_code == 0, same.output
+    assert json.loads((tmp_path / "same.json").read_text())["mse_cm2"] == 0
+    noisy = tmp_path / "noisy.h5"
+    assert cli("demos", "record", "--env", "push", "--n", "12", "--n-envs", "6", "--noise",
+               "0.2", "--out", noisy).exit_code == 0
+    result = cli("demos", "compare", noisy, push_demos, "--json", tmp_path / "noisy.json")
+    assert result.exit_code == 0, result.output
+    doc = json.loads((tmp_path / "noisy.json").read_text())
+    assert doc["episodes"] == 12 and doc["mse_cm2"] > 0.1
+    assert doc["mse_cm2_per_coordinate"] == pytest.approx(doc["mse_cm2"] / 3)
+    # an existing --json is not overwritten
+    before = (tmp_path / "noisy.json").read_text()
+    again = cli("demos", "compare", noisy, push_demos, "--json", tmp_path / "noisy.json")
+    assert again.exit_code == 2 and (tmp_path / "noisy.json").read_text() == before
+
+
+def test_demos_compare_refuses_other_tasks(push_demos, tmp_path, cli):
+    other = tmp_path / "other-seed.h5"
+    assert cli("demos", "record", "--env", "push", "--n", "4", "--n-envs", "4", "--seed", "9",
+               "--out", other).exit_code == 0
+    result = cli("demos", "compare", other, push_demos)
+    assert result.exit_code == 2
+    assert "other tasks" in result.output and "other-seed.h5" in result.output
