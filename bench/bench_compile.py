@@ -1,112 +1,111 @@
-"""Would compiling the whole update pay? (run by hand; prints times measured in this run)
+"""The compiled learning iteration (`--compile`, dgail.fused) against the eager one (run by hand;
+prints times measured in this run, interleaved rounds in one process).
 
-    OMP_NUM_THREADS=1 .venv/bin/python bench/bench_compile.py [--reps 100]
+    OMP_NUM_THREADS=1 .venv/bin/python bench/bench_compile.py [--batch 384] [--rounds 3]
 
-One DDPG+HER update at batch 256 three ways, interleaved in one process: the project's update
-(`DDPG.update`: autograd + fused Adam), the same arithmetic written functionally (torch.func
-gradients of the critic and actor losses, Adam by hand), and that functional update compiled
-whole by `torch.compile` (one graph: target, both losses, both backward passes, both Adam steps).
-The matrix products alone (`bench_core.gemm_floor_ms`) are the floor. A scratch measurement, not
-a code path of the project: the compiled function is not used in training.
+For DDPG+HER (`update`) and DGAIL (`learn`: D step, critic and actor on 2 x batch rows, the
+paper preset's eq. 16), each built three ways on the same replay of scripted push episodes:
+eager float32, eager bfloat16 autocast (the CLI's default on CPUs with AMX), compiled float32,
+compiled bfloat16; each ratio is against eager float32 in the same round.
+Also the compilation time and the update's matrix products alone (`bench_core.gemm_floor_ms`,
+DDPG shapes).
 """
 
 from __future__ import annotations
 
 import argparse
+import tempfile
 import time
 
+import numpy as np
 import torch
-from torch.func import grad_and_value
 
-from bench_core import gemm_floor_ms, random_sample, update_gemms
+from bench_core import gemm_floor_ms, update_gemms
 
-from dgail.envs import task_spec
-from dgail.offpolicy import DDPG, DDPGConfig
+from dgail.configs import to_dict
+from dgail.data import read_demos
+from dgail.data.hdf5 import write_demos
+from dgail.envs import VecEnv, rollout, task_seeds, task_spec
+from dgail.methods import build_config
+from dgail.offpolicy import split_batch
+from dgail.runs import RunDir
 
-
-def mlp(params, x):
-    n = len(params) // 2
-    for i in range(n):
-        x = torch.addmm(params[2 * i + 1], x, params[2 * i].t())
-        if i < n - 1:
-            x = torch.relu(x)
-    return x
-
-
-def actor(params, x):
-    return torch.tanh(mlp(params, x))
+PAPER_DGAIL = {"actor_on_demos": False, "im_rows": "all", "bc_weight": 0.0, "pretrain_steps": 0}
+VARIANTS = {"eager float32": {"matmul_dtype": "float32"},
+            "eager bfloat16": {"matmul_dtype": "bfloat16"},
+            "compiled float32": {"matmul_dtype": "float32", "compile_updates": True},
+            "compiled bfloat16": {"matmul_dtype": "bfloat16", "compile_updates": True}}
 
 
-def critic(params, x, a):
-    return mlp(params, torch.cat([x, a], -1)).squeeze(-1)
+def scripted_demos(path: str) -> str:
+    def reach(obs, goal):
+        return np.clip(np.concatenate([10 * (obs[:, 3:6] - obs[:, :3]),
+                                       np.zeros((len(obs), 1))], axis=1), -1, 1).astype(np.float32)
+
+    with VecEnv("push", 20, workers=0) as venv:
+        episodes = rollout(venv, reach, task_seeds("record", 0, 20))
+    return str(write_demos(path, episodes, {"task": "push", "env_id": "FetchPush-v4"}))
 
 
-def adam_(params, grads, m, v, t, lr=1e-3, b1=0.9, b2=0.999, eps=1e-8):
-    c1, c2 = 1 - b1 ** t, 1 - b2 ** t
-    for p, g, mi, vi in zip(params, grads, m, v):
-        mi.mul_(b1).add_(g, alpha=1 - b1)
-        vi.mul_(b2).addcmul_(g, g, value=1 - b2)
-        p.sub_(lr * (mi / c1) / ((vi / c2).sqrt() + eps))
+def make(method: str, options: dict, demos_path: str, tmp: str, name: str):
+    base = {"n_envs": 2, "workers": 0, "buffer_episodes": 40, **options}
+    if method == "dgail":
+        from dgail.algos.dgail import DGAIL
+
+        config = build_config("dgail", "push", {**base, **PAPER_DGAIL}, demos="x").resolved()
+        trainer = DGAIL(config, RunDir.create(f"{tmp}/{name}", to_dict(config)),
+                        read_demos(demos_path))
+    else:
+        from dgail.algos.ddpg_her import DDPGHER
+
+        config = build_config("ddpg-her", "push", base)
+        trainer = DDPGHER(config, RunDir.create(f"{tmp}/{name}", to_dict(config)))
+    episodes = read_demos(demos_path).episode_arrays()
+    trainer.replay.store({k: episodes[k] for k in trainer.replay.data})
+    trainer.agent.update_normalizers(episodes["observation"], episodes["desired_goal"])
+    return trainer
 
 
-def functional_update(a, c, a_t, c_t, ma, va, mc, vc, t, x, x_next, action, reward):
-    with torch.no_grad():
-        target = (reward + 0.98 * critic(c_t, x_next, actor(a_t, x_next))).clamp(-50.0, 0.0)
-    grads, critic_loss = grad_and_value(lambda p: ((critic(p, x, action) - target) ** 2).mean())(c)
-    with torch.no_grad():
-        adam_(c, grads, mc, vc, t)
-
-    def actor_loss(p):
-        pi = actor(p, x)
-        return -critic(c, x, pi).mean() + (pi ** 2).mean()
-
-    grads, loss = grad_and_value(actor_loss)(a)
-    with torch.no_grad():
-        adam_(a, grads, ma, va, t)
-    return critic_loss, loss
-
-
-def best_ms(fn, reps: int) -> float:
-    best = float("inf")
-    for _ in range(4):
-        start = time.perf_counter()
-        for _ in range(reps // 4):
-            fn()
-        best = min(best, (time.perf_counter() - start) / (reps // 4))
-    return best * 1e3
+def iterations(trainer, method: str, n: int):
+    """A callable running n learning iterations on batches sampled beforehand."""
+    if method == "dgail":
+        pairs = trainer.sample_batches(n)
+        return lambda: [trainer.learn(gen, demo) for gen, demo in pairs]
+    batches = split_batch(trainer.agent.to_batch(trainer.sample_batch(n)), n)
+    return lambda: [trainer.update(batch) for batch in batches]
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--reps", type=int, default=100)
+    parser.add_argument("--batch", type=int, default=384)
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--iterations", type=int, default=40)
     args = parser.parse_args()
-    spec = task_spec("push")
-    agent = DDPG(spec, DDPGConfig())
-    batch = agent.to_batch(random_sample(256))
-    copy = lambda net: [p.detach().clone() for p in net.parameters()]
-    nets = [copy(agent.actor), copy(agent.critic), copy(agent.actor_target),
-            copy(agent.critic_target)]
-    moments = [[torch.zeros_like(p) for p in nets[i]] for i in (0, 0, 1, 1)]
-    step = [0]
-
-    def args_():
-        step[0] += 1
-        return (*nets, *moments, float(step[0]), batch["x"], batch["x_next"], batch["action"],
-                batch["reward"])
-
-    start = time.perf_counter()
-    compiled = torch.compile(functional_update)
-    for _ in range(3):
-        compiled(*args_())
-    print(f"compile: {time.perf_counter() - start:.1f} s")
-    floor = gemm_floor_ms(update_gemms(spec))
-    print(f"matrix products alone: {floor:.2f} ms")
-    runs = {"DDPG.update (autograd + fused Adam)": lambda: agent.update(batch),
-            "functional, eager": lambda: functional_update(*args_()),
-            "functional, torch.compile": lambda: compiled(*args_())}
-    for round_ in range(3):
-        line = ", ".join(f"{name} {best_ms(fn, args.reps):.2f} ms" for name, fn in runs.items())
-        print(f"round {round_ + 1}: {line}")
+    floor = gemm_floor_ms(update_gemms(task_spec("push"), batch=args.batch))
+    print(f"matrix products of one DDPG update, batch {args.batch}: {floor:.2f} ms (float32)")
+    with tempfile.TemporaryDirectory() as tmp:
+        demos_path = scripted_demos(f"{tmp}/demos.h5")
+        for method in ("ddpg-her", "dgail"):
+            runs = {}
+            for name, options in VARIANTS.items():
+                trainer = make(method, {**options, "batch_size": args.batch}, demos_path, tmp,
+                               f"{method}-{len(runs)}")
+                run = iterations(trainer, method, args.iterations)
+                start = time.perf_counter()
+                run()  # warm-up; compiles the compiled one
+                if "compiled" in name:
+                    print(f"{method}, {name}: compilation and the first {args.iterations} "
+                          f"iterations {time.perf_counter() - start:.1f} s")
+                runs[name] = run
+            for r in range(args.rounds):
+                times = {}
+                for name, run in runs.items():
+                    start = time.perf_counter()
+                    run()
+                    times[name] = (time.perf_counter() - start) / args.iterations * 1e3
+                ref = times["eager float32"]
+                print(f"{method} round {r + 1}: " + ", ".join(
+                    f"{name} {ms:.2f} ms ({ref / ms:.2f}x)" for name, ms in times.items()))
 
 
 if __name__ == "__main__":

@@ -94,6 +94,10 @@ def train(
     workers: Optional[int] = _opt("Processes stepping the envs (2)."),
     matmul_dtype: Optional[str] = _opt("float32, bfloat16, or auto (default: bfloat16 if the CPU "
                                        "has AMX/AVX512-BF16).", "--matmul-dtype"),
+    compile_updates: Optional[bool] = typer.Option(
+        None, "--compile/--no-compile",
+        help="Each learning iteration as one torch.compile graph (the off-policy methods; "
+             "~1 min of compilation at start)."),
     out: Path = typer.Option(Path("runs")),
     run_dir: Optional[Path] = typer.Option(None, "--run-dir"),
     resume: Optional[Path] = typer.Option(None, help="Continue the run in this directory."),

@@ -56,6 +56,7 @@ LOOP_OPTIONS = {
     "snapshot_every": "loop.snapshot_every",
 }
 DDPG_OPTIONS = {"polyak": "loop.ddpg.polyak", "matmul_dtype": "loop.ddpg.matmul_dtype",
+                "compile_updates": "loop.ddpg.compile_updates",
                 "norm_clip": "loop.ddpg.norm_clip", "input_frame": "loop.ddpg.input_frame"}
 DISC_OPTIONS = {"reward_form": "disc.reward_form", "disc_lr": "disc.lr",
                 "grad_penalty": "disc.grad_penalty", "disc_updates": "disc_updates",

@@ -53,6 +53,9 @@ class DDPGConfig:
     matmul_dtype: str = "float32"
     """'bfloat16' runs the updates' hidden layers under CPU autocast (fast on CPUs with AMX);
     weights, optimiser state, outputs and losses stay float32. Acting is always float32."""
+    compile_updates: bool = False
+    """Run each learning iteration as one `torch.compile` graph (dgail.fused; ~40-90 s of
+    compilation when training starts). Off: the eager reference code."""
     target_clip: tuple[float, float] | None = None
     """Clip TD targets to this range; None derives it: [-1/(1-gamma), 0] for the env's sparse reward."""
 

@@ -53,6 +53,11 @@ class DDPGHER(Trainer):
         self.compute_reward = RewardFn(self.loop.task)
         self.future_p = her_future_probability(config.her_k)
         self.actor_terms = [action_l2_term(config.action_l2)] if config.action_l2 else []
+        self.update = lambda batch: self.agent.update(batch, actor_terms=self.actor_terms)
+        if self.loop.ddpg.compile_updates:
+            from dgail.fused import CompiledDDPG
+
+            self.update = CompiledDDPG(self.agent, config.action_l2).update
 
     def cycle(self) -> dict[str, float]:
         cfg = self.config
@@ -60,7 +65,7 @@ class DDPGHER(Trainer):
             episodes = self.collect(cfg.noise_eps, cfg.random_eps)
             self._update_normalizers(episodes)
         n = cfg.updates_per_cycle
-        metrics = [self.agent.update(batch, actor_terms=self.actor_terms)
+        metrics = [self.update(batch)
                    for batch in split_batch(self.agent.to_batch(self.sample_batch(n)), n)]
         self.agent.soft_update()
         return mean_metrics(metrics, "train/")

@@ -135,6 +135,11 @@ class DGAIL(Trainer):
                 raise DgailError("bc_weight needs the actor loss on demonstration rows "
                                  "(actor_on_demos)")
             self.actor_terms.append(bc_term(config.bc_weight, config.bc_q_filter))
+        self.compiled = None
+        if self.loop.ddpg.compile_updates:
+            from dgail.fused import CompiledDGAIL
+
+            self.compiled = CompiledDGAIL(self)
 
     # ------------------------------------------------------------------ one cycle
     def cycle(self) -> dict[str, float]:
@@ -166,6 +171,8 @@ class DGAIL(Trainer):
 
     def learn(self, gen: dict, demo: dict) -> dict[str, float]:
         """One learning iteration on B exploration pairs `gen` and B demonstration pairs `demo`."""
+        if self.compiled is not None:  # the same arithmetic as one compiled graph (dgail.fused)
+            return self.compiled.learn(gen, demo)
         cfg, agent = self.config, self.agent
         # 1. the discriminator, eq. (12): N_d steps, demonstrations towards 1, the generator's
         #    pairs towards 0

@@ -1,0 +1,132 @@
+"""The compiled learning iteration (dgail.fused, `--compile`) against the eager reference: the
+same metrics and parameters after four iterations, within float32 rounding (the fused kernels
+sum in another order): metrics within rtol 1e-4, Adam moments within rtol 1e-3 or 1e-6
+absolute (the BC weight of 1000 scales their rounding), parameters
+within 1e-4 absolute, a tenth of one Adam step at lr 1e-3 (Adam divides each gradient by its
+running size, so where a gradient is ~0 its rounding moves the step by up to a few % of lr)."""
+
+import numpy as np
+import pytest
+import torch
+
+from dgail.configs import to_dict
+from dgail.data import read_demos
+from dgail.methods import build_config
+from dgail.runs import RunDir
+
+TINY = {"cycles": 2, "n_envs": 2, "test_episodes": 2, "buffer_episodes": 20, "workers": 0,
+        "matmul_dtype": "float32", "batch_size": 64}
+
+
+def _state(trainer, nets):
+    out = {f"{n}.{k}": v.clone() for n, net in nets.items() for k, v in net.state_dict().items()}
+    for name, opt in {**trainer.agent.optimizers(), **getattr(trainer, "_opts", {})}.items():
+        for i, st in enumerate(opt.state.values()):
+            out.update({f"opt.{name}.{i}.{k}": v.clone() for k, v in st.items()})
+    return out
+
+
+def _compare(ref_metrics, fused_metrics, ref_state, fused_state):
+    for ref, fused in zip(ref_metrics, fused_metrics):
+        assert ref.keys() == fused.keys()
+        for key in ref:
+            assert fused[key] == pytest.approx(ref[key], rel=1e-4, abs=1e-6), key
+    assert ref_state.keys() == fused_state.keys()
+    for key in ref_state:
+        moment = key.startswith("opt.")
+        torch.testing.assert_close(fused_state[key], ref_state[key], rtol=1e-3 if moment else 0,
+                                   atol=1e-6 if moment else 1e-4,
+                                   msg=lambda m, key=key: f"{key}: {m}")
+
+
+def _trainers(method, tmp_path, demo_file, options):
+    made = []
+    for compiled in (False, True):
+        config = build_config(method, "push", {**TINY, **options, "compile_updates": compiled},
+                              demos="x")
+        if method == "dgail":
+            from dgail.algos.dgail import DGAIL
+
+            trainer = DGAIL(config.resolved(), RunDir.create(tmp_path / f"r{compiled}",
+                                                             to_dict(config)),
+                            read_demos(demo_file))
+        else:
+            from dgail.algos.ddpg_her import DDPGHER
+
+            trainer = DDPGHER(config, RunDir.create(tmp_path / f"r{compiled}", to_dict(config)))
+        demos = read_demos(demo_file).episode_arrays()
+        trainer.replay.store({k: demos[k] for k in trainer.replay.data})
+        trainer.agent.update_normalizers(demos["observation"], demos["desired_goal"])
+        made.append(trainer)
+    return made
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("options", [
+    # the paper preset's eq. (16): actor on the exploration rows, IM loss on them
+    {"actor_on_demos": False, "im_rows": "all", "bc_weight": 0.0, "pretrain_steps": 0},
+    # the dgail train defaults: actor on both halves, IM on demo rows, BC with the Q-filter,
+    # rewards and the action-loss mean from the stored actions
+    {"bc_weight": 1000.0, "q_filter": True, "im_rows": "demos", "pretrain_steps": 0,
+     "reward_action": "stored", "action_loss_mean": "stored", "disc_updates": 2},
+])
+def test_compiled_dgail_iterations_match_the_eager_reference(tmp_path, demo_file, options):
+    ref, fused = _trainers("dgail", tmp_path, demo_file, options)
+    assert fused.compiled is not None and ref.compiled is None
+    results = []
+    for trainer in (ref, fused):
+        trainer.rng = np.random.default_rng(4)
+        metrics = [trainer.learn(gen, demo) for gen, demo in trainer.sample_batches(4)]
+        nets = {**trainer.agent.modules(), "disc": trainer.disc.net}
+        trainer._opts = {"disc": trainer.disc.opt}
+        results.append((metrics, _state(trainer, nets)))
+    _compare(results[0][0], results[1][0], results[0][1], results[1][1])
+
+
+@pytest.mark.slow
+def test_compiled_ddpg_her_updates_match_the_eager_reference(tmp_path, demo_file):
+    ref, fused = _trainers("ddpg-her", tmp_path, demo_file, {})
+    results = []
+    for trainer in (ref, fused):
+        trainer.rng = np.random.default_rng(4)
+        batches = trainer.agent.to_batch(trainer.sample_batch(4))
+        from dgail.offpolicy import split_batch
+
+        metrics = [trainer.update(batch) for batch in split_batch(batches, 4)]
+        results.append((metrics, _state(trainer, trainer.agent.modules())))
+    _compare(results[0][0], results[1][0], results[0][1], results[1][1])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["dgail", "ddpg-her"])
+def test_compiled_bfloat16_iterations_match_the_eager_autocast_reference(tmp_path, demo_file,
+                                                                         method):
+    """bfloat16 hidden layers (the CLI's default on CPUs with AMX): the compiled graph casts as
+    CPU autocast does; the two round differently where the compiler keeps a value in float32,
+    so the tolerance is bfloat16's (2-3 significant digits): metrics within 5 %; parameters
+    never further apart than Adam's bound of one lr (1e-3) per iteration, and fewer than 1 % of
+    them more than 1e-4 apart (a wrong gradient would move most of them by ~lr)."""
+    options = {"matmul_dtype": "bfloat16",
+               **({"actor_on_demos": False, "im_rows": "all", "bc_weight": 0.0,
+                   "pretrain_steps": 0} if method == "dgail" else {})}
+    ref, fused = _trainers(method, tmp_path, demo_file, options)
+    results = []
+    for trainer in (ref, fused):
+        trainer.rng = np.random.default_rng(4)
+        if method == "dgail":
+            metrics = [trainer.learn(gen, demo) for gen, demo in trainer.sample_batches(4)]
+        else:
+            from dgail.offpolicy import split_batch
+
+            batches = split_batch(trainer.agent.to_batch(trainer.sample_batch(4)), 4)
+            metrics = [trainer.update(batch) for batch in batches]
+        results.append((metrics, {f"{n}.{k}": v.clone() for n, net in
+                                  trainer.agent.modules().items()
+                                  for k, v in net.state_dict().items()}))
+    for ref_m, fused_m in zip(results[0][0], results[1][0]):
+        for key in ref_m:
+            assert fused_m[key] == pytest.approx(ref_m[key], rel=5e-2, abs=1e-3), key
+    for key, value in results[0][1].items():
+        diff = (results[1][1][key] - value).abs()
+        assert diff.max() <= 4 * 1e-3, key
+        assert (diff > 1e-4).float().mean() < 0.01, key
