@@ -130,3 +130,23 @@ def test_compiled_bfloat16_iterations_match_the_eager_autocast_reference(tmp_pat
         diff = (results[1][1][key] - value).abs()
         assert diff.max() <= 4 * 1e-3, key
         assert (diff > 1e-4).float().mean() < 0.01, key
+
+
+@pytest.mark.slow
+def test_train_compile_through_the_cli_records_it_and_resumes(tmp_path, demo_file, cli):
+    import json
+
+    run = tmp_path / "run"
+    flags = ["--cycles", "1", "--n-envs", "2", "--updates", "3", "--batch-size", "32",
+             "--test-episodes", "2", "--workers", "0", "--pretrain-steps", "0"]
+    result = cli("train", "--method", "dgail", "--demos", demo_file, "--compile", "--epochs", "1",
+                 *flags, "--run-dir", run)
+    assert result.exit_code == 0, result.output
+    assert json.loads((run / "config.json").read_text())["loop"]["ddpg"]["compile_updates"]
+    result = cli("train", "--resume", run, "--epochs", "2")
+    assert result.exit_code == 0, result.output
+    assert len((run / "metrics.csv").read_text().splitlines()) == 3
+    # a method without the compiled path refuses the option before writing anything
+    refused = cli("train", "--method", "bc", "--demos", demo_file, "--compile", "--epochs", "1",
+                  "--run-dir", tmp_path / "bc")
+    assert refused.exit_code == 2 and not (tmp_path / "bc").exists()
