@@ -205,15 +205,16 @@ def _dgail_step(actor, critic, actor_t, critic_t, disc, actor_m, critic_m, disc_
     # 3. the actor, eq. (16), on the exploration rows (or all rows)
     rows = slice(0, n_gen) if not s["actor_on_demos"] else slice(0, x.shape[0])
     xr, ar = x[rows], action[rows]
-    demo_rows = torch.arange(xr.shape[0]) >= n_gen  # within the actor rows
+    demo_part = slice(n_gen, None)  # the demonstration rows, after the exploration ones
+    im_part = {"all": slice(None), "demos": demo_part, "exploration": slice(0, n_gen)}[s["im_rows"]]
+    im_on = s["zeta2"] and (s["actor_on_demos"] or s["im_rows"] != "demos")
 
     def actor_loss(params):
         pi = _actor(params, xr, ma, dt)
         loss = -s["zeta1"] * _state_action(critic, xr, pi, ma, dt).mean()
         terms = {}
-        if s["zeta2"]:
-            keep = {"all": None, "demos": demo_rows, "exploration": ~demo_rows}[s["im_rows"]]
-            xi, pii = (xr, pi) if keep is None else (xr[keep], pi[keep])
+        if im_on:  # (slices, not masks: the compiler keeps static shapes)
+            xi, pii = xr[im_part], pi[im_part]
             im = s["zeta2"] * F.softplus(-_state_action(disc, xi, pii, ma, dt)).mean()
             loss, terms["loss/im"] = loss + im, im
         if s["zeta3"]:
@@ -221,7 +222,7 @@ def _dgail_step(actor, critic, actor_t, critic_t, disc, actor_m, critic_m, disc_
             act = s["zeta3"] * (pi - mean).pow(2).sum(-1).mean()
             loss, terms["loss/action"] = loss + act, act
         if s["bc_weight"]:
-            pd, xd, ad = pi[demo_rows], xr[demo_rows], ar[demo_rows]
+            pd, xd, ad = pi[demo_part], xr[demo_part], ar[demo_part]
             error = (pd - ad).pow(2).sum(-1)
             keep_bc = torch.ones_like(error)
             if s["bc_q_filter"]:
