@@ -14,7 +14,7 @@ baseline measured in the same run.
 
     .venv/bin/python bench/profile_update.py --run RUN [--iterations 300]
 
-profiles DDPG+HER (or DDPGfD) from the last checkpoint of a trained run instead (its networks,
+profiles DDPG+HER from the last checkpoint of a trained run instead (its networks,
 Adam moments and replay, `RUN/config.json`'s batch size), once with subnormal floats computed as
 they are and once flushed to zero (`nets.flush_denormals`, what training does): late in training
 many Adam moments are subnormal, which a fresh network does not show.
@@ -173,12 +173,12 @@ def profile_trained_run(run_dir: str, iterations: int) -> None:
     from dgail.loop import resumed_config
 
     torch.set_num_threads(1)  # the flush mode is per thread: keep all work on this one
-    doc = RunDir.open(run_dir).config()
-    method = doc.get("method", "ddpg-her")
+    run_doc = RunDir.open(run_dir)
+    method = run_doc.config().get("method", "ddpg-her")
     if method != "ddpg-her":
         raise SystemExit(f"{run_dir}: --run profiles ddpg-her runs, this one is {method}")
     config = resumed_config(run_dir, HERConfig)
-    trainer = DDPGHER(config, RunDir.open(run_dir))
+    trainer = DDPGHER(config, run_doc)
     trainer.resume()
     floor = gemm_floor_ms(update_gemms(trainer.spec, batch=config.batch_size))
     torch.set_flush_denormal(False)  # with it on, subnormals compare equal to zero

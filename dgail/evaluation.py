@@ -95,14 +95,12 @@ def trajectory_mse_cm2(policy_eef: np.ndarray, demo_eef: np.ndarray) -> np.ndarr
     return (diff ** 2).sum(-1).mean(-1)
 
 
-def mse_readings(eef: np.ndarray, reference_eef: np.ndarray, success: np.ndarray,
+def mse_readings(mse: np.ndarray, success: np.ndarray,
                  reference_success: np.ndarray) -> dict[str, float]:
-    """The trajectory MSE of two end-effector path sets (N, T+1, 3, metres) in the readings the
-    paper's "MSE" may have (it states no convention): ours, cm^2 of the squared Euclidean
-    distance per step (`trajectory_mse_cm2`), mean over tasks; the same per coordinate (/3); in
-    m^2; over only the tasks both succeed at (final step); the median task; and the root of
-    each task's MSE in cm, mean over tasks."""
-    mse = trajectory_mse_cm2(eef, reference_eef)
+    """Per-task trajectory MSEs (`trajectory_mse_cm2`: cm^2 of the squared Euclidean distance
+    per step) in the readings the paper's "MSE" may have (it states no convention): ours, the
+    mean over tasks; the same per coordinate (/3); in m^2; over only the tasks both succeed at
+    (final step); the median task; and the root of each task's MSE in cm, mean over tasks."""
     both = (np.asarray(success)[:, -1] > 0.5) & (np.asarray(reference_success)[:, -1] > 0.5)
     return {
         "mse_cm2": float(mse.mean()),
@@ -136,8 +134,8 @@ def compare_demos(demos, reference, episodes: int = 500) -> dict:
     return {
         "task": demos.task, "demos": str(demos.path), "reference": str(reference.path),
         "episodes": int(n),
-        **mse_readings(demos.eef_pos[:n], reference.eef_pos[:n], demos.is_success[:n],
-                       reference.is_success[:n]),
+        **mse_readings(trajectory_mse_cm2(demos.eef_pos[:n], reference.eef_pos[:n]),
+                       demos.is_success[:n], reference.is_success[:n]),
         "success_rate": stats["success_rate"], "completion_time": stats["completion_time"],
         "reference_success_rate": ref_stats["success_rate"],
         "reference_completion_time": ref_stats["completion_time"],
@@ -166,7 +164,7 @@ def imitation_metrics(policy: str, demos, episodes: int = 500, n_envs: int = 20,
         raise DgailError(f"{demos.path}: replaying the recorded seeds gives other goals; the "
                          f"dataset's seeds do not reproduce its tasks")
     mse = trajectory_mse_cm2(eef, demos.eef_pos[:n])
-    readings = mse_readings(eef, demos.eef_pos[:n], out["is_success"], demos.is_success[:n])
+    readings = mse_readings(mse, out["is_success"], demos.is_success[:n])
     policy_stats = success_stats(out["is_success"])
     demo_stats = success_stats(demos.is_success[:n])
     trajectories = [{"seed": int(seeds[i]), "goal": goals[i].tolist(),

@@ -161,6 +161,17 @@ class Trainer:
         data = self.demo_buffer.data
         self.agent.update_normalizers(data["observation"], data["desired_goal"])
 
+    def draw_pairs(self, n: int, batch_size: int, future_p: float, demo_batch: int,
+                   demo_p: float) -> tuple[list, list]:
+        """The draws of n (exploration, demonstration) batch pairs, in the order n one-pair
+        samples would draw them (exploration then demonstrations, pair after pair), so that a
+        cycle gathered at once keeps the random stream of sampling pair by pair."""
+        gen_draws, demo_draws = [], []
+        for _ in range(n):
+            gen_draws.append(self.replay.draw(batch_size, self.rng, future_p))
+            demo_draws.append(self.demo_buffer.draw(demo_batch, self.rng, demo_p))
+        return gen_draws, demo_draws
+
     def collect(self, noise_eps: float, random_eps: float) -> dict[str, np.ndarray]:
         """One exploration episode per env, stored in the replay; returns the episodes."""
         seeds = task_seeds("train", self.loop.seed, self.loop.n_envs, start=self.episodes)

@@ -185,7 +185,7 @@ def test_the_data_layer_loads_no_trainer():
 
 
 def test_mse_readings_are_the_stated_conversions():
-    from dgail.evaluation import mse_readings
+    from dgail.evaluation import mse_readings, trajectory_mse_cm2
 
     reference = np.zeros((3, 51, 3))
     eef = reference.copy()
@@ -194,7 +194,7 @@ def test_mse_readings_are_the_stated_conversions():
     eef[2, 1:, 2] = 0.03  # 3 cm: 9 cm^2
     success = np.ones((3, 50))
     success[2, -1] = 0  # task 2 fails at the last step
-    r = mse_readings(eef, reference, success, np.ones((3, 50)))
+    r = mse_readings(trajectory_mse_cm2(eef, reference), success, np.ones((3, 50)))
     assert r["mse_cm2"] == pytest.approx(14 / 3)
     assert r["mse_cm2_per_coordinate"] == pytest.approx(14 / 9)
     assert r["mse_m2"] == pytest.approx(14 / 3 * 1e-4)

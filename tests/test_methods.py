@@ -102,16 +102,21 @@ def test_ddpg_gail_has_no_im_or_action_loss_and_no_demos_in_the_actor_loss(tmp_p
     assert all("loss/im" not in m and "loss/action" not in m for *_, m in seen)
 
 
-def test_ddpgfd_samples_demonstrations_at_the_configured_ratio(tmp_path, demo_file):
+def _ddpgfd_after_one_collect(tmp_path, demos, **options):
+    """A DDPGfD trainer on `demos` whose replay holds one exploration episode per env."""
     from dgail.algos.ddpgfd import DDPGfD
     from dgail.configs import to_dict
 
-    config = build_config("ddpgfd", "push", {**TINY, "batch_size": 200, "demo_ratio": 0.5},
-                          demos="x")
-    demos = read_demos(demo_file)
+    config = build_config("ddpgfd", "push", {**TINY, **options}, demos="x")
     trainer = DDPGfD(config, RunDir.create(tmp_path / "r", to_dict(config)), demos)
     with VecEnv("push", 2, workers=0) as trainer.venv:
         trainer.collect(0.2, 0.3)
+    return trainer
+
+
+def test_ddpgfd_samples_demonstrations_at_the_configured_ratio(tmp_path, demo_file):
+    demos = read_demos(demo_file)
+    trainer = _ddpgfd_after_one_collect(tmp_path, demos, batch_size=200, demo_ratio=0.5)
     batch = trainer.sample_batch()
     assert len(batch["obs"]) == 300 and batch["is_demo"].sum() == 100
     demo_obs = demos.episode_arrays()["observation"][:, :-1].reshape(-1, 25)
@@ -188,15 +193,8 @@ def test_ddpgfd_cycle_of_batches_equals_its_batches_one_by_one(tmp_path, demo_fi
     """A cycle's n mixed batches from one call: each block is what n single-batch calls return."""
     import copy
 
-    from dgail.algos.ddpgfd import DDPGfD
-    from dgail.configs import to_dict
-
-    config = build_config("ddpgfd", "push", {**TINY, "batch_size": 24, "demo_ratio": 0.5},
-                          demos="x")
-    trainer = DDPGfD(config, RunDir.create(tmp_path / "r", to_dict(config)),
-                     read_demos(demo_file))
-    with VecEnv("push", 2, workers=0) as trainer.venv:
-        trainer.collect(0.2, 0.3)
+    trainer = _ddpgfd_after_one_collect(tmp_path, read_demos(demo_file), batch_size=24,
+                                        demo_ratio=0.5)
     start = copy.deepcopy(trainer.rng)
     one_by_one = [trainer.sample_batch() for _ in range(3)]
     trainer.rng = start

@@ -63,10 +63,8 @@ class DDPGfD(DDPGHER):
         """n batches, each batch_size exploration rows then demo_batch demonstration rows."""
         cfg = self.config
         relabel = self.future_p if cfg.demo_relabel is None else cfg.demo_relabel
-        gen_draws, demo_draws = [], []
-        for _ in range(n):
-            gen_draws.append(self.replay.draw(cfg.batch_size, self.rng, self.future_p))
-            demo_draws.append(self.demo_buffer.draw(self.demo_batch, self.rng, relabel))
+        gen_draws, demo_draws = self.draw_pairs(n, cfg.batch_size, self.future_p,
+                                                self.demo_batch, relabel)
         gen = self.replay.gather(gen_draws, self.compute_reward)
         demo = self.demo_buffer.gather(demo_draws, self.compute_reward)
         gen["is_demo"] = np.zeros(n * cfg.batch_size, np.float32)

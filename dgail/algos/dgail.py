@@ -161,10 +161,8 @@ class DGAIL(Trainer):
         """n pairs (B exploration pairs, B * demo_ratio demonstration pairs), drawn in the order
         n one-pair samples would draw them, gathered and preprocessed in one call per buffer."""
         cfg = self.config
-        gen_draws, demo_draws = [], []
-        for _ in range(n):
-            gen_draws.append(self.replay.draw(cfg.batch_size, self.rng, cfg.gen_relabel))
-            demo_draws.append(self.demo_buffer.draw(self.demo_batch, self.rng, cfg.demo_relabel))
+        gen_draws, demo_draws = self.draw_pairs(n, cfg.batch_size, cfg.gen_relabel,
+                                                self.demo_batch, cfg.demo_relabel)
         gen = split_batch(self.agent.to_batch(self.replay.gather(gen_draws)), n)
         demo = split_batch(self.agent.to_batch(self.demo_buffer.gather(demo_draws)), n)
         return list(zip(gen, demo))
