@@ -99,6 +99,16 @@ def test_export_without_lerobot_says_how_to_install(h5, tmp_path, cli):
     assert not (tmp_path / "x").exists()
 
 
+def _lerobot_video_backend() -> str:
+    """LeRobot's own default decoder, torchcodec, where it loads (it needs system FFmpeg
+    libraries and a torch it was built for); else its PyAV backend (torchvision < 0.24)."""
+    try:
+        from torchcodec.decoders import VideoDecoder  # noqa: F401
+    except Exception:
+        return "pyav"
+    return "torchcodec"
+
+
 @pytest.fixture(scope="module")
 def camera_h5(tmp_path_factory):
     from dgail.data.record import RecordConfig, record_demos
@@ -117,8 +127,7 @@ def test_lerobot_export_carries_the_frames_as_video_that_lerobot_decodes(camera_
     result = cli("demos", "export", camera_h5, "--to", "lerobot", out)
     assert result.exit_code == 0, result.output
     assert cli("demos", "validate", out).exit_code == 0
-    # torchcodec needs system FFmpeg libraries; PyAV (a lerobot dependency) decodes anywhere
-    dataset = LeRobotDataset("dgail/push", root=out, video_backend="pyav")
+    dataset = LeRobotDataset("dgail/push", root=out, video_backend=_lerobot_video_backend())
     assert "observation.images.default" in dataset.meta.video_keys
 
     def error(a, b):
