@@ -70,6 +70,22 @@ def print_eval_table(result: dict, title: str) -> None:
     console.print(table)
     console.print(f"policy: {result['policy']}  seeds "
                   f"{result['seed_range'][0]}..{result['seed_range'][1]} (held out)")
+    o = result.get("outcomes")
+    if o:
+        line = f"failures: {o['failures']} of {result['episodes']}"
+        if o["failures"]:
+            line += (f", {o['lost_after_success']} of them met the goal and left it; the object "
+                     f"ends {o['final_distance_cm_median_of_failures']:.1f} cm from the goal "
+                     f"(median of failures; success within 5 cm)")
+        console.print(line)
+        console.print("success by the object's start distance to the goal: " + ", ".join(
+            f"{_distance_bin(b)} {100 * b['success_rate']:.0f} % ({b['episodes']})"
+            for b in o["by_start_distance"] if b["episodes"]))
+
+
+def _distance_bin(b: dict) -> str:
+    return (f">= {b['from_cm']:.0f} cm" if b["to_cm"] is None
+            else f"{b['from_cm']:.0f}-{b['to_cm']:.0f} cm")
 
 
 def video_help():

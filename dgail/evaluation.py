@@ -43,11 +43,49 @@ def success_stats(is_success: np.ndarray) -> dict[str, float]:
     }
 
 
-def evaluate_policy(venv, policy, seeds: np.ndarray) -> dict[str, float]:
-    """Success statistics of `policy` on the tasks of `seeds`, batched over the envs of venv."""
+START_DISTANCE_BINS_CM = (0.0, 10.0, 20.0, 30.0, float("inf"))
+
+
+def outcome_breakdown(achieved_goal: np.ndarray, desired_goal: np.ndarray,
+                      is_success: np.ndarray) -> dict:
+    """How a policy fails: achieved/desired goal (N, T+1, 3) and is_success (N, T) of N episodes.
+
+    failures: episodes not successful at the last step; lost_after_success: of those, the ones
+    that met the goal at some step and then left it; final_distance_cm_*: the object's final
+    distance to the goal (median over all episodes, and over the failures); by_start_distance:
+    episodes and success rate by the object's initial distance to the goal, in 10 cm bins."""
+    final = np.asarray(is_success)[:, -1] > 0.5
+    ever = (np.asarray(is_success) > 0.5).any(axis=1)
+    start = 100 * np.linalg.norm(achieved_goal[:, 0] - desired_goal[:, 0], axis=-1)
+    end = 100 * np.linalg.norm(achieved_goal[:, -1] - desired_goal[:, -1], axis=-1)
+    bins = []
+    for lo, hi in zip(START_DISTANCE_BINS_CM[:-1], START_DISTANCE_BINS_CM[1:]):
+        inside = (start >= lo) & (start < hi)
+        bins.append({"from_cm": lo, "to_cm": hi if np.isfinite(hi) else None,
+                     "episodes": int(inside.sum()),
+                     "success_rate": float(final[inside].mean()) if inside.any() else None})
+    return {
+        "failures": int((~final).sum()),
+        "lost_after_success": int((~final & ever).sum()),
+        "final_distance_cm_median": float(np.median(end)),
+        "final_distance_cm_median_of_failures": float(np.median(end[~final])) if (~final).any()
+        else None,
+        "by_start_distance": bins,
+    }
+
+
+def evaluate_policy(venv, policy, seeds: np.ndarray, breakdown: bool = False) -> dict:
+    """Success statistics of `policy` on the tasks of `seeds`, batched over the envs of venv;
+    with `breakdown`, also how it fails (`outcomes`: outcome_breakdown)."""
     from dgail.envs import rollout_tasks
 
-    return success_stats(rollout_tasks(venv, policy, seeds, keys=("is_success",))["is_success"])
+    keys = ("is_success", "achieved_goal", "desired_goal") if breakdown else ("is_success",)
+    out = rollout_tasks(venv, policy, seeds, keys=keys)
+    stats = success_stats(out["is_success"])
+    if breakdown:
+        stats["outcomes"] = outcome_breakdown(out["achieved_goal"], out["desired_goal"],
+                                              out["is_success"])
+    return stats
 
 
 def evaluate_checkpoint(policy: str, episodes: int = 100, seed: int = 0, task: str | None = None,
@@ -60,7 +98,7 @@ def evaluate_checkpoint(policy: str, episodes: int = 100, seed: int = 0, task: s
     loaded = PolicyCheckpoint(resolve_policy_path(policy), task)
     seeds = task_seeds("heldout", seed, episodes)
     with VecEnv(loaded.spec.task, min(n_envs, episodes), workers=workers) as venv:
-        stats = evaluate_policy(venv, loaded, seeds)
+        stats = evaluate_policy(venv, loaded, seeds, breakdown=True)
     return {"task": loaded.spec.task, "policy": str(loaded.path),
             "checkpoint_epoch": loaded.epoch, "seed": seed,
             "seed_range": [int(seeds.min()), int(seeds.max())], **stats}

@@ -49,6 +49,11 @@ def test_builtin_dgail_policies_load_and_do_the_task(cli, tmp_path, name, floor,
     assert result.exit_code == 0, result.output
     doc = json.loads(out.read_text())
     assert doc["success_rate"] >= floor
+    outcomes = doc["outcomes"]  # how it fails, on the same 20 tasks
+    assert outcomes["failures"] == round(20 * (1 - doc["success_rate"]))
+    assert sum(b["episodes"] for b in outcomes["by_start_distance"]) == 20
+    assert outcomes["final_distance_cm_median"] < 5.0  # most tasks end within the 5 cm threshold
+    assert "failures:" in result.output
     _, meta = read_checkpoint(builtin_policy(name))
     assert meta["method"] == "dgail" and meta["task"] == name.removeprefix("dgail-")
     assert meta["measured"]["heldout"]["episodes"] == 1000

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dgail.evaluation import success_stats, trajectory_mse_cm2
+from dgail.evaluation import outcome_breakdown, success_stats, trajectory_mse_cm2
 from dgail.report import Curve, imitation_table, milestone_table, read_imitation_evals
 from dgail.sweep import ablation_grid, make_grid
 
@@ -30,6 +30,22 @@ def test_completion_time_counts_a_hand_made_trajectory():
     assert stats["completion_time"] == pytest.approx((10 + 30 + 50) / 3)
     assert stats["success_rate"] == pytest.approx(1 / 3)
     assert stats["mean_steps_to_success"] == pytest.approx(20)
+
+
+def test_outcome_breakdown_counts_failures_lost_goals_and_start_distances():
+    goal = np.zeros((4, 51, 3))
+    block = np.zeros((4, 51, 3))
+    block[:, 0, 0] = [0.05, 0.15, 0.25, 0.35]  # start 5, 15, 25 and 35 cm from the goal
+    block[:, 1:, 0] = np.array([0.0, 0.08, 0.02, 0.10])[:, None]  # where each block then stays
+    block[2, -1, 0] = 0.07                      # episode 2 met the goal and left it at the end
+    is_success = (np.linalg.norm(block[:, 1:] - goal[:, 1:], axis=-1) < 0.05).astype(float)
+    o = outcome_breakdown(block, goal, is_success)
+    assert o["failures"] == 3 and o["lost_after_success"] == 1
+    assert o["final_distance_cm_median"] == pytest.approx(7.5)
+    assert o["final_distance_cm_median_of_failures"] == pytest.approx(8.0)
+    assert [(b["episodes"], b["success_rate"]) for b in o["by_start_distance"]] == [
+        (1, 1.0), (1, 0.0), (1, 0.0), (1, 0.0)]
+    assert o["by_start_distance"][-1]["to_cm"] is None
 
 
 def test_trajectory_mse_is_squared_distance_in_cm2_averaged_over_steps():
