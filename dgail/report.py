@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import csv
-from dataclasses import dataclass, replace
+from collections import Counter
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -137,6 +138,10 @@ class RunInfo:
     input_frame: str = "absolute"
     preset: str | None = None
     """The run's `dgail train --preset` ('paper k=2': with its k, episodes per epoch / 100)."""
+    variant: str = ""
+    """The options that set this run apart from others of the same label (find_runs)."""
+    options: dict = field(default_factory=dict, repr=False, compare=False)
+    """The run's training options (config.json flattened, bookkeeping left out)."""
 
     @property
     def label(self) -> str:
@@ -150,7 +155,60 @@ class RunInfo:
         """What a run's seeds share: the label, zetas and number of demonstrations."""
         text = self.label if self.zeta2 is None else \
             f"{self.label} z2={self.zeta2:g} z3={self.zeta3:g}"
-        return text if self.num_demos is None else f"{text} n={self.num_demos}"
+        text = text if self.num_demos is None else f"{text} n={self.num_demos}"
+        return f"{text} {self.variant}" if self.variant else text
+
+
+# config.json entries that do not change what a run learns (or only its float rounding), left
+# out when runs are told apart
+BOOKKEEPING = {"loop.seed", "loop.epochs", "loop.workers", "loop.snapshot_every", "loop.device",
+               "loop.test_episodes", "loop.ddpg.compile_updates", "command"}
+
+
+def _options(cfg: dict, prefix: str = "") -> dict:
+    out = {}
+    for key, value in cfg.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(_options(value, f"{name}."))
+        elif name == "demos":  # the file, wherever it lies
+            out[name] = Path(value).name if value else value
+        elif name not in BOOKKEEPING:
+            out[name] = tuple(value) if isinstance(value, list) else value
+    return out
+
+
+def _mark_variants(infos: list[RunInfo]) -> None:
+    """Runs that share task and setting but differ in other options (e.g. --demo-relabel, a
+    discriminator learning rate) are different settings, not seeds of one: each gets, as
+    'name=value' in its setting, the options where it departs from the value most of them share.
+    An option missing from some run's config (written before the option existed) is not
+    compared."""
+    groups: dict[tuple, list[RunInfo]] = {}
+    for info in infos:
+        groups.setdefault((info.task, info.setting), []).append(info)
+    for runs in groups.values():
+        keys = set.intersection(*(set(r.options) for r in runs))
+        common = {}
+        for k in sorted(keys):
+            counts = Counter(repr(r.options[k]) for r in runs)
+            if len(counts) > 1:
+                common[k] = min(counts, key=lambda v: (-counts[v], v))
+        for r in runs:
+            r.variant = " ".join(f"{_short(k)}={_value(r.options[k])}"
+                                 for k, v in common.items() if repr(r.options[k]) != v)
+
+
+def _short(key: str) -> str:
+    return key.removeprefix("loop.ddpg.").removeprefix("loop.")
+
+
+def _value(v) -> str:
+    if isinstance(v, float):
+        return f"{v:g}"
+    if isinstance(v, tuple):
+        return "-".join(_value(x) for x in v)
+    return str(v)
 
 
 def _preset_label(cfg: dict) -> str | None:
@@ -185,7 +243,8 @@ def find_runs(paths: list[str | Path]) -> list[RunInfo]:
         frame = cfg["loop"].get("ddpg", {}).get("input_frame", "absolute")
         infos.append(RunInfo(path, method, cfg["loop"]["task"], int(cfg["loop"]["seed"]),
                              cfg.get("zeta2"), cfg.get("zeta3"), cfg.get("num_demos"), frame,
-                             _preset_label(cfg)))
+                             _preset_label(cfg), options=_options(cfg)))
+    _mark_variants(infos)
     return infos
 
 

@@ -154,3 +154,26 @@ def test_sweep_runs_locally_and_on_ray_skips_done_jobs_and_report_writes_everyth
     assert re.search(r"\| push \| dgail z2=20 z3=1 \| best \| [12](, 2)? \| 2 \|", table), table
     assert "| push | dgail z2=20 z3=1 | last | 2 | 1 |" in table
     assert len((out / "curves.csv").read_text().splitlines()) == 1 + 2 * 2
+
+
+def test_report_tells_runs_apart_by_the_options_they_differ_in(tmp_path):
+    """Runs of one method and seed that differ in an option are settings, not seeds of one."""
+    from dgail.configs import to_dict
+    from dgail.methods import build_config
+    from dgail.report import find_runs
+    from dgail.runs import RunDir
+
+    options = {"base-s0": {}, "base-s1": {"seed": 1}, "relabel-s0": {"demo_relabel": 0.5},
+               "slow-d-s0": {"disc_lr": 2e-4}, "fast-s0": {"compile_updates": True}}
+    for name, opts in options.items():
+        config = to_dict(build_config("dgail", "push", opts, demos="/somewhere/push.h5",
+                                      preset="paper"))
+        run = RunDir.create(tmp_path / name, config, command=f"dgail train ({name})")
+        run.append_metrics({"epoch": 0, "episodes": 150, "eval/success_rate": 0.5,
+                            "time/wall_s": 1.0})
+    settings = {i.path.name: (i.setting, i.seed) for i in find_runs([tmp_path])}
+    base = settings["base-s0"][0]
+    assert settings["base-s1"] == (base, 1)  # another seed of the same setting
+    assert settings["fast-s0"] == (base, 0)  # compiled updates: the same setting
+    assert settings["relabel-s0"][0] == f"{base} demo_relabel=0.5"
+    assert settings["slow-d-s0"][0] == f"{base} disc.lr=0.0002"
