@@ -54,8 +54,8 @@ def outcome_breakdown(achieved_goal: np.ndarray, desired_goal: np.ndarray,
     that met the goal at some step and then left it; final_distance_cm_*: the object's final
     distance to the goal (median over all episodes, and over the failures); by_start_distance:
     episodes and success rate by the object's initial distance to the goal, in 10 cm bins."""
-    final = np.asarray(is_success)[:, -1] > 0.5
-    ever = (np.asarray(is_success) > 0.5).any(axis=1)
+    met = np.asarray(is_success) > 0.5
+    final, ever = met[:, -1], met.any(axis=1)
     start = 100 * np.linalg.norm(achieved_goal[:, 0] - desired_goal[:, 0], axis=-1)
     end = 100 * np.linalg.norm(achieved_goal[:, -1] - desired_goal[:, -1], axis=-1)
     bins = []
