@@ -64,6 +64,8 @@ def train(
                                          "--grad-penalty"),
     pu_prior: Optional[float] = _opt("Positive-unlabelled D: the share of generator pairs taken "
                                      "as expert-like (0: eq. 12).", "--pu-prior"),
+    reward_clip: Optional[float] = _opt("Clip the reward from D to [-c, c] (0: off).",
+                                        "--reward-clip"),
     num_demos: Optional[int] = _opt("Use the first N demonstration episodes.", "--num-demos"),
     demo_relabel: Optional[float] = _opt(
         "P(a demo pair's goal is replaced by one achieved later in the same demo): expert "

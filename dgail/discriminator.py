@@ -38,37 +38,51 @@ class DiscriminatorConfig:
     pu_prior: float = 0.0
     """Beyond the paper: positive-unlabelled training of D (see `disc_loss`); the share eta of
     the generator's pairs taken to be expert-like. 0 = eq. (12) as published."""
+    reward_clip: float = 0.0
+    """Beyond the paper: clip the reward to [-c, c] (0 = off). With 'logit' D's log-odds on the
+    generator's pairs grow without bound as D sharpens on few demonstrations (-600 after 40
+    epochs on 25), past what the TD-target clip assumes; c bounds both the reward and Q's range."""
 
     def __post_init__(self):
         if self.reward_form not in REWARD_FORMS:
             raise DgailError(f"reward form must be one of {REWARD_FORMS}, not {self.reward_form!r}")
         if not 0.0 <= self.pu_prior < 1.0:
             raise DgailError(f"the PU prior must be in [0, 1), not {self.pu_prior}")
-        if self.lr < 0 or self.grad_penalty < 0:
-            raise DgailError(f"discriminator lr and grad_penalty must be >= 0, not {self.lr}, "
-                             f"{self.grad_penalty}")
+        if self.lr < 0 or self.grad_penalty < 0 or self.reward_clip < 0:
+            raise DgailError(f"discriminator lr, grad_penalty and reward_clip must be >= 0, not "
+                             f"{self.lr}, {self.grad_penalty}, {self.reward_clip}")
 
     def return_range(self, gamma: float) -> tuple[float, float]:
         """Bounds of the discounted return under this reward, for clipping TD targets."""
         horizon = 1.0 / (1.0 - gamma)
+        lo, hi = self._reward_range()
+        if self.reward_clip > 0:
+            lo, hi = max(lo, -self.reward_clip), min(hi, self.reward_clip)
+        return lo * horizon, hi * horizon
+
+    def _reward_range(self) -> tuple[float, float]:
+        """Bounds of one step's reward (the log-odds' are assumed within +-20)."""
         if self.reward_form == "d":
-            return 0.0, horizon
+            return 0.0, 1.0
         if self.reward_form == "-log(1-d)":
-            return 0.0, 20.0 * horizon
+            return 0.0, 20.0
         if self.reward_form == "logit-std":
-            return -STD_BOUND * horizon, STD_BOUND * horizon
-        return -20.0 * horizon, 20.0 * horizon
+            return -STD_BOUND, STD_BOUND
+        return -20.0, 20.0
 
 
-def reward_from_logit(logit: torch.Tensor, form: str) -> torch.Tensor:
-    """The generator's reward from D's logits, one per row (see DiscriminatorConfig.reward_form)."""
+def reward_from_logit(logit: torch.Tensor, form: str, clip: float = 0.0) -> torch.Tensor:
+    """The generator's reward from D's logits, one per row (see DiscriminatorConfig.reward_form
+    and .reward_clip)."""
     if form == "d":
-        return torch.sigmoid(logit)
-    if form == "-log(1-d)":
-        return F.softplus(logit)  # -log(1 - sigmoid(l)) = softplus(l)
-    if form == "logit-std":
-        return (logit - logit.mean()) / (logit.std() + 1e-6)
-    return logit
+        reward = torch.sigmoid(logit)
+    elif form == "-log(1-d)":
+        reward = F.softplus(logit)  # -log(1 - sigmoid(l)) = softplus(l)
+    elif form == "logit-std":
+        reward = (logit - logit.mean()) / (logit.std() + 1e-6)
+    else:
+        reward = logit
+    return reward.clamp(-clip, clip) if clip > 0 else reward
 
 
 def disc_loss(demo_logit: torch.Tensor, gen_logit: torch.Tensor,
@@ -128,7 +142,8 @@ class Discriminator:
 
     @torch.no_grad()
     def reward(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        return reward_from_logit(self.net(x, action).float(), self.config.reward_form)
+        return reward_from_logit(self.net(x, action).float(), self.config.reward_form,
+                                 self.config.reward_clip)
 
     def neg_log_d(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """-log D(x, a) per row, differentiable w.r.t. the action (the IM loss of eq. 16); D's

@@ -190,7 +190,8 @@ def _dgail_step(actor, critic, actor_t, critic_t, disc, actor_m, critic_m, disc_
     with torch.no_grad():
         pi_all = _actor(actor, x, ma, dt)
         judged = pi_all if s["reward_action"] == "policy" else action
-        reward = reward_from_logit(_state_action(disc, x, judged, ma, dt), s["reward_form"])
+        reward = reward_from_logit(_state_action(disc, x, judged, ma, dt), s["reward_form"],
+                                   s["reward_clip"])
     loss_c, q = _critic_step(critic, actor_t, critic_t, critic_m, critic_hp, x, x_next, action,
                              reward, s["gamma"], s["lo"], s["hi"], ma, dt)
 
@@ -247,7 +248,7 @@ class CompiledDGAIL:
         self.settings = {
             "max_action": float(trainer.spec.max_action), "disc_updates": int(cfg.disc_updates),
             "reward_action": cfg.reward_action, "reward_form": cfg.disc.reward_form,
-            "pu_prior": float(cfg.disc.pu_prior),
+            "pu_prior": float(cfg.disc.pu_prior), "reward_clip": float(cfg.disc.reward_clip),
             "gamma": float(trainer.agent.config.gamma), "lo": float(lo), "hi": float(hi),
             "actor_on_demos": bool(cfg.actor_on_demos), "zeta1": float(cfg.zeta1),
             "zeta2": float(cfg.zeta2), "zeta3": float(cfg.zeta3), "im_rows": cfg.im_rows,

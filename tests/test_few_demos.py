@@ -345,3 +345,32 @@ def test_standardised_log_odds_reward_keeps_the_ranking_at_unit_scale():
     assert z.std().item() == pytest.approx(1.0, abs=1e-5)
     lo, hi = DiscriminatorConfig(reward_form="logit-std").return_range(0.98)
     assert lo == -hi and hi == pytest.approx(30.0 / 0.02)
+
+
+def test_reward_clip_bounds_the_log_odds_and_the_td_targets():
+    from dgail.discriminator import DiscriminatorConfig, reward_from_logit
+
+    logit = torch.tensor([-600.0, -12.0, 0.5, 3.0, 250.0])
+    clipped = reward_from_logit(logit, "logit", clip=10.0)
+    assert clipped.tolist() == [-10.0, -10.0, 0.5, 3.0, 10.0]
+    assert torch.equal(reward_from_logit(logit, "logit"), logit)  # 0: off
+    lo, hi = DiscriminatorConfig(reward_form="logit", reward_clip=10.0).return_range(0.98)
+    assert (lo, hi) == (pytest.approx(-500.0), pytest.approx(500.0))
+    # D's own reward lies in [0, 1]: a wider clip leaves its range as it is
+    assert DiscriminatorConfig(reward_clip=50.0).return_range(0.98) == (0.0, pytest.approx(50.0))
+
+
+def test_reward_clip_is_an_option_recorded_in_the_config(tmp_path, demo_file, cli):
+    import json
+
+    flags = ("--method", "dgail", "--demos", demo_file, "--epochs", "1", "--cycles", "1",
+             "--n-envs", "1", "--updates", "1", "--pretrain-steps", "0", "--test-episodes", "1",
+             "--workers", "0")
+    result = cli("train", *flags, "--reward-clip", "20", "--run-dir", tmp_path / "a")
+    config = json.loads((tmp_path / "a" / "config.json").read_text())
+    assert result.exit_code == 0, result.output
+    assert config["disc"]["reward_clip"] == 20.0
+    assert config["loop"]["ddpg"]["target_clip"] == [pytest.approx(-1000.0), pytest.approx(1000.0)]
+    result = cli("train", *flags, "--reward-clip", "-1", "--run-dir", tmp_path / "b")
+    assert result.exit_code == 2 and "reward_clip" in result.output
+    assert not (tmp_path / "b").exists()

@@ -73,6 +73,9 @@ def _trainers(method, tmp_path, demo_file, options):
     {"bc_weight": 1000.0, "im_rows": "demos", "pretrain_steps": 0, "pu_prior": 0.5,
      "reward_form": "logit"},
     {"bc_weight": 1000.0, "im_rows": "demos", "pretrain_steps": 0, "reward_form": "logit-std"},
+    # the log-odds clipped to a range the untrained D's logits exceed
+    {"bc_weight": 1000.0, "im_rows": "demos", "pretrain_steps": 0, "reward_form": "logit",
+     "reward_clip": 0.01},
 ])
 def test_compiled_dgail_iterations_match_the_eager_reference(tmp_path, demo_file, options):
     ref, fused = _trainers("dgail", tmp_path, demo_file, options)
