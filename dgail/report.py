@@ -145,9 +145,13 @@ class RunInfo:
 
     @property
     def label(self) -> str:
-        """The method, marked when its networks saw relative inputs (--input-frame relative)
-        and with the preset its config was built from."""
+        """The method, marked when its networks saw relative inputs (--input-frame relative),
+        when its reward is D's log-odds (--reward-form logit, logit-std) and with the preset its
+        config was built from."""
         text = self.method + (" relative" if self.input_frame == "relative" else "")
+        form = self.options.get("disc.reward_form")
+        if form in LOG_ODDS_LABELS:
+            text += f" {LOG_ODDS_LABELS[form]}"
         return f"{text} {self.preset}" if self.preset else text
 
     @property
@@ -158,6 +162,9 @@ class RunInfo:
         text = text if self.num_demos is None else f"{text} n={self.num_demos}"
         return f"{text} {self.variant}" if self.variant else text
 
+
+LOG_ODDS_LABELS = {"logit": "log-odds", "logit-std": "log-odds-std"}
+"""Label marks of the rewards from D's log-odds (dgail's default below 1000 demonstrations)."""
 
 # config.json entries that do not change what a run learns (or only its float rounding), left
 # out when runs are told apart

@@ -374,3 +374,18 @@ def test_reward_clip_is_an_option_recorded_in_the_config(tmp_path, demo_file, cl
     result = cli("train", *flags, "--reward-clip", "-1", "--run-dir", tmp_path / "b")
     assert result.exit_code == 2 and "reward_clip" in result.output
     assert not (tmp_path / "b").exists()
+
+
+def test_report_labels_log_odds_runs_apart_from_d_reward_runs():
+    """Experiment IV's lines are per label: dgail with D's reward and with its log-odds (the
+    few-demo default) must not be averaged as seeds of one line."""
+    from pathlib import Path
+
+    from dgail.report import RunInfo
+
+    def label(form):
+        return RunInfo(Path("r"), "dgail", "push", 0, 20.0, 1.0, 25, "relative",
+                       options={"disc.reward_form": form}).label
+
+    assert [label(f) for f in ("d", "logit", "logit-std")] == [
+        "dgail relative", "dgail relative log-odds", "dgail relative log-odds-std"]
