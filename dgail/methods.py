@@ -128,12 +128,14 @@ DGAIL_TRAIN_DEFAULTS = {"bc_weight": 1000.0, "im_rows": "demos", "target_updates
 
 FEW_DEMOS = 1000
 """dgail trained on fewer demonstration episodes than this takes FEW_DEMO_DEFAULTS as well."""
-FEW_DEMO_DEFAULTS = {"reward_form": "logit", "input_frame": "relative"}
+FEW_DEMO_DEFAULTS = {"reward_form": "logit", "input_frame": "relative", "disc_lr": 2e-4}
 """dgail's defaults below FEW_DEMOS demonstrations (options a user gives still win): the reward
-log D - log(1 - D) instead of D, and translation-invariant inputs. Chosen on validation tasks with
-25 and 100 push demonstrations, where D separates the few demonstrations from the generator's
-pairs almost perfectly and the reward D is ~0 on everything the policy does, while the log-odds
-still rank its pairs (docs/RESULTS.md section 6)."""
+log D - log(1 - D) instead of D, translation-invariant inputs, and D learning 10 times slower than
+the paper's 2e-3. Chosen on validation tasks with 25 and 100 push demonstrations: D separates the
+few demonstrations from the generator's pairs almost perfectly and the reward D is ~0 on
+everything the policy does, while the log-odds still rank its pairs; at D's own rate D sharpens
+on the same 25 episodes until its ranking no longer guides the policy (push 25 peaks near epoch
+20 and declines), at 2e-4 it keeps improving to 40 epochs (docs/RESULTS.md section 6)."""
 
 
 def few_demo_defaults(method: str, n_demos: int | None, preset: str | None = None

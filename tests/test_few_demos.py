@@ -303,11 +303,15 @@ def test_dgail_on_few_demonstrations_defaults_to_the_log_odds_reward_and_relativ
 
     few = build_config("dgail", "push", {}, demos="x", n_demos=25)
     assert few.disc.reward_form == "logit" and few.loop.ddpg.input_frame == "relative"
+    assert few.disc.lr == 2e-4
     for n in (FEW_DEMOS, None):  # enough demonstrations, or an unknown number: the defaults
         many = build_config("dgail", "push", {}, demos="x", n_demos=n)
         assert many.disc.reward_form == "d" and many.loop.ddpg.input_frame == "absolute"
-    given = build_config("dgail", "push", {"reward_form": "d"}, demos="x", n_demos=25)
+        assert many.disc.lr == 2e-3
+    given = build_config("dgail", "push", {"reward_form": "d", "disc_lr": 1e-3}, demos="x",
+                         n_demos=25)
     assert given.disc.reward_form == "d" and given.loop.ddpg.input_frame == "relative"
+    assert given.disc.lr == 1e-3
     paper = build_config("dgail", "push", {}, demos="x", n_demos=25, preset="paper")
     assert paper.disc.reward_form == "d" and paper.loop.ddpg.input_frame == "absolute"
     fd = build_config("ddpgfd", "push", {}, demos="x", n_demos=25)
@@ -329,6 +333,7 @@ def test_dgail_train_counts_the_file_for_its_few_demonstration_defaults(tmp_path
     config = json.loads((tmp_path / "a" / "config.json").read_text())
     assert config["disc"]["reward_form"] == "logit"
     assert config["loop"]["ddpg"]["input_frame"] == "relative"
+    assert config["disc"]["lr"] == 2e-4 and "--disc-lr 0.0002" in result.output
     result = cli("train", *flags, "--reward-form", "d", "--run-dir", tmp_path / "b")
     config = json.loads((tmp_path / "b" / "config.json").read_text())
     assert result.exit_code == 0 and config["disc"]["reward_form"] == "d"
