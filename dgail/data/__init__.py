@@ -46,5 +46,5 @@ def load_frames(path: str | Path, episode: int, camera: str):
     return read_frames(path, episode, camera)
 
 
-__all__ = ["Demos", "count_episodes", "load_demos", "load_frames", "read_demos", "read_frames", "validate_demos",
-           "is_lerobot_dir"]
+__all__ = ["Demos", "count_episodes", "load_demos", "load_frames", "read_demos", "read_frames",
+           "validate_demos", "is_lerobot_dir"]
