@@ -66,6 +66,9 @@ def train(
                                      "as expert-like (0: eq. 12).", "--pu-prior"),
     reward_clip: Optional[float] = _opt("Clip the reward from D to [-c, c] (0: off).",
                                         "--reward-clip"),
+    disc_input_noise: Optional[float] = _opt(
+        "Std of Gaussian noise on D's training inputs (normalised s|g and action; 0: off).",
+        "--disc-input-noise"),
     num_demos: Optional[int] = _opt("Use the first N demonstration episodes.", "--num-demos"),
     demo_relabel: Optional[float] = _opt(
         "P(a demo pair's goal is replaced by one achieved later in the same demo): expert "

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 
@@ -42,15 +43,21 @@ class DiscriminatorConfig:
     """Beyond the paper: clip the reward to [-c, c] (0 = off). With 'logit' D's log-odds on the
     generator's pairs grow without bound as D sharpens on few demonstrations (-600 after 40
     epochs on 25), past what the TD-target clip assumes; c bounds both the reward and Q's range."""
+    input_noise: float = 0.0
+    """Beyond the paper: std of Gaussian noise added to D's training inputs (the normalised s|g
+    and the action, both halves, fresh each step; instance noise, Sønderby et al. 2017), so that
+    D cannot separate a handful of demonstrations perfectly. The reward and the IM loss read D
+    without noise. 0 = off."""
 
     def __post_init__(self):
         if self.reward_form not in REWARD_FORMS:
             raise DgailError(f"reward form must be one of {REWARD_FORMS}, not {self.reward_form!r}")
         if not 0.0 <= self.pu_prior < 1.0:
             raise DgailError(f"the PU prior must be in [0, 1), not {self.pu_prior}")
-        if self.lr < 0 or self.grad_penalty < 0 or self.reward_clip < 0:
-            raise DgailError(f"discriminator lr, grad_penalty and reward_clip must be >= 0, not "
-                             f"{self.lr}, {self.grad_penalty}, {self.reward_clip}")
+        if min(self.lr, self.grad_penalty, self.reward_clip, self.input_noise) < 0:
+            raise DgailError(f"discriminator lr, grad_penalty, reward_clip and input_noise must "
+                             f"be >= 0, not {self.lr}, {self.grad_penalty}, {self.reward_clip}, "
+                             f"{self.input_noise}")
 
     def return_range(self, gamma: float) -> tuple[float, float]:
         """Bounds of the discounted return under this reward, for clipping TD targets."""
@@ -119,8 +126,14 @@ class Discriminator:
     def logits(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         return self.net(x, action)
 
-    def update(self, demo_x, demo_a, gen_x, gen_a, autocast=None) -> dict[str, float]:
-        """One step of eq. (12)."""
+    def update(self, demo_x, demo_a, gen_x, gen_a, autocast=None,
+               noise: tuple[torch.Tensor, torch.Tensor] | None = None) -> dict[str, float]:
+        """One step of eq. (12). `noise` = (for x, for a), one row per demo then generator pair,
+        is added to the inputs (the caller draws it: see DiscriminatorConfig.input_noise)."""
+        if noise is not None:
+            n = len(demo_x)
+            demo_x, gen_x = demo_x + noise[0][:n], gen_x + noise[0][n:]
+            demo_a, gen_a = demo_a + noise[1][:n], gen_a + noise[1][n:]
         with autocast if autocast is not None else torch.autocast("cpu", enabled=False):
             logits = self.net(torch.cat([demo_x, gen_x]), torch.cat([demo_a, gen_a]))
         demo_logit, gen_logit = logits[: len(demo_x)], logits[len(demo_x):]
@@ -139,6 +152,18 @@ class Discriminator:
             accuracy = 0.5 * ((d_demo > 0.5).float().mean() + (d_gen < 0.5).float().mean())
         return {"disc/loss": loss.item(), "disc/d_demo": d_demo.mean().item(),
                 "disc/d_gen": d_gen.mean().item(), "disc/accuracy": accuracy.item()}
+
+    def draw_noise(self, rng: np.random.Generator, rows: int
+                   ) -> tuple[torch.Tensor, torch.Tensor] | None:
+        """Instance noise (config.input_noise) for one step on `rows` pairs, from the caller's
+        generator (so that a resumed run draws the same); None when off."""
+        std = self.config.input_noise
+        if std == 0:
+            return None
+        x_dim, a_dim = self.spec.input_dim, self.spec.action_dim
+        draw = torch.from_numpy(rng.standard_normal((rows, x_dim + a_dim), dtype=np.float32))
+        draw = draw * std
+        return draw[:, :x_dim], draw[:, x_dim:]
 
     @torch.no_grad()
     def reward(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:

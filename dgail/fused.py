@@ -240,6 +240,9 @@ class CompiledDGAIL:
     def __init__(self, trainer):
         cfg = trainer.config
         check_agent(trainer.agent)
+        if cfg.disc.input_noise > 0:
+            raise DgailError("--compile does not support the discriminator's input noise: "
+                             "drop --compile or --disc-input-noise")
         if cfg.disc.grad_penalty > 0:
             raise DgailError("--compile does not support the discriminator's gradient penalty: "
                              "drop --grad-penalty or --compile")

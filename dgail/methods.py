@@ -60,7 +60,7 @@ DDPG_OPTIONS = {"polyak": "loop.ddpg.polyak", "matmul_dtype": "loop.ddpg.matmul_
                 "norm_clip": "loop.ddpg.norm_clip", "input_frame": "loop.ddpg.input_frame"}
 DISC_OPTIONS = {"reward_form": "disc.reward_form", "disc_lr": "disc.lr",
                 "grad_penalty": "disc.grad_penalty", "pu_prior": "disc.pu_prior",
-                "reward_clip": "disc.reward_clip",
+                "reward_clip": "disc.reward_clip", "disc_input_noise": "disc.input_noise",
                 "disc_updates": "disc_updates",
                 "num_demos": "num_demos"}
 DGAIL_OPTIONS = {

@@ -371,10 +371,11 @@ def test_reward_clip_is_an_option_recorded_in_the_config(tmp_path, demo_file, cl
     flags = ("--method", "dgail", "--demos", demo_file, "--epochs", "1", "--cycles", "1",
              "--n-envs", "1", "--updates", "1", "--pretrain-steps", "0", "--test-episodes", "1",
              "--workers", "0")
-    result = cli("train", *flags, "--reward-clip", "20", "--run-dir", tmp_path / "a")
+    result = cli("train", *flags, "--reward-clip", "20", "--disc-input-noise", "0.2",
+                 "--run-dir", tmp_path / "a")
     config = json.loads((tmp_path / "a" / "config.json").read_text())
     assert result.exit_code == 0, result.output
-    assert config["disc"]["reward_clip"] == 20.0
+    assert config["disc"]["reward_clip"] == 20.0 and config["disc"]["input_noise"] == 0.2
     assert config["loop"]["ddpg"]["target_clip"] == [pytest.approx(-1000.0), pytest.approx(1000.0)]
     result = cli("train", *flags, "--reward-clip", "-1", "--run-dir", tmp_path / "b")
     assert result.exit_code == 2 and "reward_clip" in result.output
@@ -394,3 +395,36 @@ def test_report_labels_log_odds_runs_apart_from_d_reward_runs():
 
     assert [label(f) for f in ("d", "logit", "logit-std")] == [
         "dgail relative", "dgail relative log-odds", "dgail relative log-odds-std"]
+
+
+def test_disc_input_noise_blurs_what_d_can_separate_and_comes_from_the_callers_rng(tmp_path):
+    """Instance noise on D's training inputs: with a large std D cannot learn to tell two
+    distinct input clouds apart, without noise it does; the noise comes from the caller's
+    generator, so the same seed draws the same noise."""
+    from dgail.discriminator import Discriminator, DiscriminatorConfig
+    from dgail.envs import task_spec
+    from dgail.errors import DgailError
+
+    spec = task_spec("push")
+    demo_x, gen_x = torch.full((64, spec.input_dim), 0.5), torch.full((64, spec.input_dim), -0.5)
+    demo_a, gen_a = torch.full((64, spec.action_dim), 0.2), torch.full((64, spec.action_dim), -0.2)
+    accuracy = {}
+    for std in (0.0, 20.0):
+        disc = Discriminator(spec, DiscriminatorConfig(input_noise=std), seed=0)
+        rng = np.random.default_rng(0)
+        for _ in range(200):
+            disc.update(demo_x, demo_a, gen_x, gen_a, noise=disc.draw_noise(rng, 128))
+        with torch.no_grad():
+            gap = disc.logits(demo_x[:1], demo_a[:1]) - disc.logits(gen_x[:1], gen_a[:1])
+        accuracy[std] = float(gap)
+    assert accuracy[0.0] > 5.0 and abs(accuracy[20.0]) < accuracy[0.0] / 4
+    disc = Discriminator(spec, DiscriminatorConfig(input_noise=0.3), seed=0)
+    first = disc.draw_noise(np.random.default_rng(5), 10)
+    again = disc.draw_noise(np.random.default_rng(5), 10)
+    assert all(torch.equal(a, b) for a, b in zip(first, again))
+    assert first[0].shape == (10, spec.input_dim) and first[1].shape == (10, spec.action_dim)
+    assert 0.2 < float(first[0].std()) < 0.4
+    off = Discriminator(spec, DiscriminatorConfig(), seed=0)
+    assert off.draw_noise(np.random.default_rng(5), 10) is None
+    with pytest.raises(DgailError, match="input_noise"):
+        DiscriminatorConfig(input_noise=-0.1)
