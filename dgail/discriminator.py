@@ -127,15 +127,18 @@ class Discriminator:
         return self.net(x, action)
 
     def update(self, demo_x, demo_a, gen_x, gen_a, autocast=None,
-               noise: tuple[torch.Tensor, torch.Tensor] | None = None) -> dict[str, float]:
-        """One step of eq. (12). `noise` = (for x, for a), one row per demo then generator pair,
-        is added to the inputs (the caller draws it: see DiscriminatorConfig.input_noise)."""
-        if noise is not None:
-            n = len(demo_x)
-            demo_x, gen_x = demo_x + noise[0][:n], gen_x + noise[0][n:]
-            demo_a, gen_a = demo_a + noise[1][:n], gen_a + noise[1][n:]
+               rng: np.random.Generator | None = None) -> dict[str, float]:
+        """One step of eq. (12). With config.input_noise > 0 the inputs get instance noise drawn
+        from `rng`, the caller's generator (see `draw_noise`)."""
+        x, a = torch.cat([demo_x, gen_x]), torch.cat([demo_a, gen_a])
+        if self.config.input_noise > 0:
+            if rng is None:
+                raise DgailError("the discriminator's input noise needs the caller's generator")
+            noise_x, noise_a = self.draw_noise(rng, len(x))
+            x, a = x + noise_x, a + noise_a
+            demo_x, demo_a = x[: len(demo_x)], a[: len(demo_x)]  # the R1 penalty's inputs
         with autocast if autocast is not None else torch.autocast("cpu", enabled=False):
-            logits = self.net(torch.cat([demo_x, gen_x]), torch.cat([demo_a, gen_a]))
+            logits = self.net(x, a)
         demo_logit, gen_logit = logits[: len(demo_x)], logits[len(demo_x):]
         loss = disc_loss(demo_logit, gen_logit, self.config.pu_prior)
         if self.config.grad_penalty > 0:

@@ -397,7 +397,7 @@ def test_report_labels_log_odds_runs_apart_from_d_reward_runs():
         "dgail relative", "dgail relative log-odds", "dgail relative log-odds-std"]
 
 
-def test_disc_input_noise_blurs_what_d_can_separate_and_comes_from_the_callers_rng(tmp_path):
+def test_disc_input_noise_blurs_what_d_can_separate_and_comes_from_the_callers_rng():
     """Instance noise on D's training inputs: with a large std D cannot learn to tell two
     distinct input clouds apart, without noise it does; the noise comes from the caller's
     generator, so the same seed draws the same noise."""
@@ -408,16 +408,16 @@ def test_disc_input_noise_blurs_what_d_can_separate_and_comes_from_the_callers_r
     spec = task_spec("push")
     demo_x, gen_x = torch.full((64, spec.input_dim), 0.5), torch.full((64, spec.input_dim), -0.5)
     demo_a, gen_a = torch.full((64, spec.action_dim), 0.2), torch.full((64, spec.action_dim), -0.2)
-    accuracy = {}
+    logit_gap = {}
     for std in (0.0, 20.0):
         disc = Discriminator(spec, DiscriminatorConfig(input_noise=std), seed=0)
         rng = np.random.default_rng(0)
         for _ in range(200):
-            disc.update(demo_x, demo_a, gen_x, gen_a, noise=disc.draw_noise(rng, 128))
+            disc.update(demo_x, demo_a, gen_x, gen_a, rng=rng)
         with torch.no_grad():
             gap = disc.logits(demo_x[:1], demo_a[:1]) - disc.logits(gen_x[:1], gen_a[:1])
-        accuracy[std] = float(gap)
-    assert accuracy[0.0] > 5.0 and abs(accuracy[20.0]) < accuracy[0.0] / 4
+        logit_gap[std] = float(gap)
+    assert logit_gap[0.0] > 5.0 and abs(logit_gap[20.0]) < logit_gap[0.0] / 4
     disc = Discriminator(spec, DiscriminatorConfig(input_noise=0.3), seed=0)
     first = disc.draw_noise(np.random.default_rng(5), 10)
     again = disc.draw_noise(np.random.default_rng(5), 10)

@@ -176,9 +176,8 @@ class DGAIL(Trainer):
         #    pairs towards 0
         metrics = {}
         for _ in range(cfg.disc_updates):
-            noise = self.disc.draw_noise(self.rng, len(demo["x"]) + len(gen["x"]))
             metrics = self.disc.update(demo["x"], demo["action"], gen["x"], gen["action"],
-                                       agent.autocast(), noise)
+                                       agent.autocast(), self.rng)
         batch = {k: torch.cat([gen[k], demo[k]]) for k in ("x", "x_next", "action")}
         batch["is_demo"] = torch.cat([torch.zeros(len(gen["x"])), torch.ones(len(demo["x"]))])
         # 2. the critic, eqs. (13)-(15), on both halves: r = D(s|g, mu(s|g)) from the current

@@ -211,7 +211,7 @@ class SGAIL(Trainer):
                 self.agent.preprocess(demo["obs"], demo["goal"]), torch.as_tensor(demo["action"]),
                 torch.as_tensor(gen_x[pick], dtype=torch.float32),
                 torch.as_tensor(gen_a[pick], dtype=torch.float32),
-                noise=self.disc.draw_noise(self.rng, 2 * cfg.disc_batch)))
+                rng=self.rng))
         self._disc_metrics = {k: float(np.mean([r[k] for r in rows])) for k in rows[0]} \
             if rows else {}
 
