@@ -26,6 +26,7 @@ from dgail.evaluation import evaluate_policy, ewma
 from dgail.nets import flush_denormals
 from dgail.offpolicy import DDPG, DDPGConfig
 from dgail.replay import EpisodeReplay, demo_replay
+from dgail.symmetry import draw_angles, rotate_transitions
 from dgail.runs import RunDir, fork_run, new_run_dir, restore_rng, rng_state
 
 
@@ -160,6 +161,16 @@ class Trainer:
         self.demo_buffer, self.demo_success_rate = demo_replay(demos, self.loop.task, num_demos)
         data = self.demo_buffer.data
         self.agent.update_normalizers(data["observation"], data["desired_goal"])
+
+    def gather_demos(self, draws, compute_reward=None) -> dict[str, np.ndarray]:
+        """The demonstration rows of `draws`, each turned about the vertical axis by an angle
+        from self.rng when the method's config asks for it (`demo_rotate`, dgail.symmetry)."""
+        batch = self.demo_buffer.gather(draws, compute_reward)
+        mode = getattr(self.config, "demo_rotate", "none")
+        if mode != "none":
+            angles = draw_angles(mode, len(batch["obs"]), self.rng)
+            batch = rotate_transitions(batch, angles, self.spec.max_action)
+        return batch
 
     def draw_pairs(self, n: int, batch_size: int, future_p: float, demo_batch: int,
                    demo_p: float) -> tuple[list, list]:

@@ -71,7 +71,7 @@ DGAIL_OPTIONS = {
     "action_loss_mean": "action_loss_mean", "demo_ratio": "demo_ratio",
     "bc_weight": "bc_weight", "q_filter": "bc_q_filter", "im_rows": "im_rows",
     "target_updates": "target_updates", "pretrain_steps": "pretrain_steps",
-    "demo_relabel": "demo_relabel", "gen_relabel": "gen_relabel",
+    "demo_relabel": "demo_relabel", "gen_relabel": "gen_relabel", "demo_rotate": "demo_rotate",
 }
 DDPG_GAIL_OPTIONS = {k: v for k, v in DGAIL_OPTIONS.items()
                      if k not in ("zeta2", "zeta3", "actor_on_demos", "action_loss_mean",
@@ -81,10 +81,12 @@ HER_OPTIONS = {
     "noise": "noise_eps", "random_eps": "random_eps", "her_k": "her_k",
 }
 DDPGFD_OPTIONS = {**HER_OPTIONS, "demo_ratio": "demo_ratio", "bc_weight": "bc_weight",
-                  "q_filter": "q_filter", "num_demos": "num_demos", "demo_relabel": "demo_relabel"}
+                  "q_filter": "q_filter", "num_demos": "num_demos", "demo_relabel": "demo_relabel",
+                  "demo_rotate": "demo_rotate"}
 BC_OPTIONS = {**LOOP_OPTIONS, "norm_clip": "loop.ddpg.norm_clip",
               "input_frame": "loop.ddpg.input_frame", "updates": "updates_per_cycle",
-              "batch_size": "batch_size", "num_demos": "num_demos", "demo_relabel": "demo_relabel"}
+              "batch_size": "batch_size", "num_demos": "num_demos", "demo_relabel": "demo_relabel",
+              "demo_rotate": "demo_rotate"}
 SGAIL_OPTIONS = {**LOOP_OPTIONS, **DISC_OPTIONS, "n_steps": "n_steps",
                  "norm_clip": "loop.ddpg.norm_clip", "input_frame": "loop.ddpg.input_frame"}
 

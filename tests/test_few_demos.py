@@ -428,3 +428,92 @@ def test_disc_input_noise_blurs_what_d_can_separate_and_comes_from_the_callers_r
     assert off.draw_noise(np.random.default_rng(5), 10) is None
     with pytest.raises(DgailError, match="input_noise"):
         DiscriminatorConfig(input_noise=-0.1)
+
+
+def _all_transitions(demo_file):
+    from dgail.replay import demo_replay
+
+    buffer, _ = demo_replay(read_demos(demo_file), "push", None)
+    n, horizon = len(buffer), buffer.horizon
+    ep, t = np.repeat(np.arange(n), horizon), np.tile(np.arange(horizon), n)
+    from dgail.replay import Draw
+
+    return buffer.gather(Draw(ep, t, np.zeros(len(ep), bool), t + 1))
+
+
+def test_quarter_turned_demonstrations_keep_their_geometry_and_their_physics(demo_file):
+    """A demonstration turned about the vertical axis through its block is one for the turned
+    goal: block where it was, heights, gripper opening and goal distances (so rewards) kept,
+    the observation's relative position consistent; and the gripper still moves the way its
+    action says (the action->displacement response fitted on the recorded rows predicts the
+    turned rows as well: a sign error in turning the action would make it predict -displacement).
+    Turning back by the opposite angles gives the recorded rows."""
+    from dgail.symmetry import draw_angles, rotate_transitions
+
+    rec = _all_transitions(demo_file)
+    angles = draw_angles("c4", len(rec["obs"]), np.random.default_rng(0))
+    assert set(np.round(angles / (np.pi / 2)).astype(int)) == {0, 1, 2, 3}
+    rot = rotate_transitions(rec, angles)
+    o, r = rec["obs"], rot["obs"]
+    assert np.allclose(r[:, 3:6], o[:, 3:6])                       # the pivot: the block at t
+    assert np.allclose(r[:, [2, 5, 8, 9, 10]], o[:, [2, 5, 8, 9, 10]])  # heights, gripper state
+    assert np.allclose(r[:, 6:9], r[:, 3:6] - r[:, 0:3], atol=1e-5)
+    dist = lambda b: np.linalg.norm(b["goal"] - b["ag_next"], axis=1)  # noqa: E731
+    assert np.allclose(dist(rot), dist(rec), atol=1e-5)
+    assert np.allclose(np.linalg.norm(rot["action"][:, :2], axis=1),
+                       np.linalg.norm(rec["action"][:, :2], axis=1), atol=1e-6)
+    turned = np.abs(np.sin(angles)) > 0.5
+    assert not np.allclose(r[turned][:, 0:2], o[turned][:, 0:2])
+
+    def response(b, action):
+        """Gripper displacement in the plane against the action and the gripper's velocity."""
+        x = np.c_[action[:, :2], b["obs"][:, 20:22], np.ones(len(action))]
+        return x, b["obs_next"][:, :2] - b["obs"][:, :2]
+
+    x, y = response(rec, rec["action"])
+    fit, *_ = np.linalg.lstsq(x, y, rcond=None)
+    assert fit[0, 0] > 0 and fit[1, 1] > 0  # the gripper moves where its action points
+    err = lambda x, y: np.mean((x @ fit - y) ** 2)  # noqa: E731
+    xr, yr = response(rot, rot["action"])
+    ninety = np.c_[-rot["action"][:, 1], rot["action"][:, 0]]  # the action a quarter turn off
+    assert err(xr, yr) < 5 * err(x, y)
+    assert err(xr, yr) < err(xr, -yr) / 5                       # mirrored: 15x worse here
+    assert err(xr, yr) < err(response(rot, ninety)[0], yr) / 2  # a quarter turn off: 3x
+
+    back = rotate_transitions(rot, -angles)
+    for key in ("obs", "obs_next", "goal", "ag", "ag_next", "action"):
+        assert np.allclose(back[key], rec[key], atol=1e-5), key
+
+
+def test_any_angle_clips_turned_actions_to_the_action_box(demo_file):
+    from dgail.symmetry import draw_angles, rotate_transitions
+
+    rec = _all_transitions(demo_file)
+    angles = draw_angles("so2", len(rec["obs"]), np.random.default_rng(1))
+    rot = rotate_transitions(rec, angles)
+    assert np.abs(rot["action"]).max() <= 1.0
+    assert np.allclose(rot["action"][:, 2:], rec["action"][:, 2:])
+    assert np.allclose(rot["obs"][:, 6:9], rot["obs"][:, 3:6] - rot["obs"][:, 0:3], atol=1e-5)
+
+
+@pytest.mark.parametrize("method", ["bc", "dgail", "ddpgfd"])
+def test_demo_rotate_trains_is_recorded_and_a_bad_mode_is_exit_2(method, tmp_path, demo_file, cli):
+    """Every method that learns from demonstration pairs takes --demo-rotate; it changes what
+    it learns (other weights than without it, same seed)."""
+    flags = ["--method", method, "--demos", demo_file, "--epochs", "1", "--cycles", "1",
+             "--n-envs", "2", "--test-episodes", "2", "--workers", "0", "--updates", "3",
+             "--batch-size", "16"]
+    if method == "dgail":
+        flags += ["--pretrain-steps", "4"]
+    runs = {}
+    for mode in ("none", "so2"):
+        run = tmp_path / mode
+        result = cli("train", *flags, "--demo-rotate", mode, "--run-dir", run)
+        assert result.exit_code == 0, result.output
+        assert RunDir.open(run).config()["demo_rotate"] == mode
+        runs[mode], _ = read_checkpoint(run / "checkpoints" / "last.safetensors")
+    actor = [k for k in runs["none"] if k.startswith("module/actor/")]
+    assert actor and not all(torch.equal(runs["none"][k], runs["so2"][k]) for k in actor)
+    result = cli("train", *flags, "--demo-rotate", "c3", "--run-dir", tmp_path / "bad")
+    assert result.exit_code == 2 and "demo_rotate must be one of" in result.output
+    assert not (tmp_path / "bad").exists()

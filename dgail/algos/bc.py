@@ -20,6 +20,7 @@ from dgail.data import Demos
 from dgail.errors import DgailError
 from dgail.loop import LoopConfig, Trainer
 from dgail.offpolicy import split_batch
+from dgail.symmetry import check_rotation
 
 
 @dataclass(frozen=True)
@@ -32,6 +33,10 @@ class BCConfig:
     demo_relabel: float = 0.0
     """Probability that a sampled pair's goal is replaced by a goal achieved later in the same
     demonstration (expert relabelling); 0 = the recorded goals only."""
+    demo_rotate: str = "none"
+    """Beyond the paper: turn each sampled demonstration pair about the vertical axis through
+    its block, 'c4' by a random quarter turn, 'so2' by a random angle (dgail.symmetry); 'none'
+    = as recorded."""
     num_demos: int | None = None
     """Use only the first N demonstration episodes (None: all)."""
     demos: str | None = None
@@ -40,6 +45,7 @@ class BCConfig:
         if self.updates_per_cycle < 1 or self.batch_size < 1:
             raise DgailError("updates_per_cycle and batch_size must be >= 1")
         check_probability("demo_relabel", self.demo_relabel)
+        check_rotation(self.demo_rotate)
 
 
 class BC(Trainer):
@@ -56,6 +62,6 @@ class BC(Trainer):
         n = cfg.updates_per_cycle
         draws = [self.demo_buffer.draw(cfg.batch_size, self.rng, cfg.demo_relabel)
                  for _ in range(n)]
-        batches = split_batch(self.agent.to_batch(self.demo_buffer.gather(draws)), n)
+        batches = split_batch(self.agent.to_batch(self.gather_demos(draws)), n)
         losses = [self.agent.bc_step(batch) for batch in batches]
         return {"train/loss/bc": float(np.mean(losses))}

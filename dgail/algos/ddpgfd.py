@@ -19,6 +19,7 @@ from dgail.configs import check_probability
 from dgail.data import Demos
 from dgail.errors import DgailError
 from dgail.offpolicy import bc_term
+from dgail.symmetry import check_rotation
 
 
 @dataclass(frozen=True)
@@ -33,6 +34,10 @@ class DDPGfDConfig(HERConfig):
     """Probability that a demonstration transition's goal is replaced by a goal achieved later in
     the same demonstration (expert relabelling; its reward is recomputed). None: HER's own
     probability her_k / (her_k + 1), as for the exploration buffer."""
+    demo_rotate: str = "none"
+    """Beyond the paper: turn each sampled demonstration pair about the vertical axis through
+    its block, 'c4' by a random quarter turn, 'so2' by a random angle (dgail.symmetry); 'none'
+    = as recorded."""
     num_demos: int | None = None
     demos: str | None = None
 
@@ -44,6 +49,7 @@ class DDPGfDConfig(HERConfig):
             raise DgailError(f"bc_weight must be >= 0, not {self.bc_weight}")
         if self.demo_relabel is not None:
             check_probability("demo_relabel", self.demo_relabel)
+        check_rotation(self.demo_rotate)
 
 
 class DDPGfD(DDPGHER):
@@ -66,7 +72,7 @@ class DDPGfD(DDPGHER):
         gen_draws, demo_draws = self.draw_pairs(n, cfg.batch_size, self.future_p,
                                                 self.demo_batch, relabel)
         gen = self.replay.gather(gen_draws, self.compute_reward)
-        demo = self.demo_buffer.gather(demo_draws, self.compute_reward)
+        demo = self.gather_demos(demo_draws, self.compute_reward)
         gen["is_demo"] = np.zeros(n * cfg.batch_size, np.float32)
         demo["is_demo"] = np.ones(n * self.demo_batch, np.float32)
         keys = ("obs", "obs_next", "ag_next", "goal", "action", "reward", "is_demo")

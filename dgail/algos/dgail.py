@@ -24,6 +24,7 @@ from dgail.data import Demos
 from dgail.discriminator import Discriminator, DiscriminatorConfig
 from dgail.errors import DgailError
 from dgail.offpolicy import bc_term, split_batch
+from dgail.symmetry import check_rotation
 from dgail.loop import LoopConfig, Trainer, mean_metrics
 
 REWARD_ACTIONS = ("policy", "stored")
@@ -87,6 +88,10 @@ class DGAILConfig:
     """Beyond the paper: the same 'future' relabelling for the generator's own transitions (in
     D's generator pairs and the critic's exploration rows; goalGAIL's HER for D), so D cannot
     tell the halves apart by their goals alone. 0 = off."""
+    demo_rotate: str = "none"
+    """Beyond the paper: turn each sampled demonstration pair about the vertical axis through
+    its block, 'c4' by a random quarter turn, 'so2' by a random angle (dgail.symmetry); 'none'
+    = as recorded."""
     num_demos: int | None = None
     """Use only the first N demonstration episodes (None: all)."""
     demos: str | None = None
@@ -111,6 +116,7 @@ class DGAILConfig:
             raise DgailError(f"pretrain_steps must be >= 0, not {self.pretrain_steps}")
         check_probability("demo_relabel", self.demo_relabel)
         check_probability("gen_relabel", self.gen_relabel)
+        check_rotation(self.demo_rotate)
 
     def resolved(self) -> "DGAILConfig":
         """Fill the TD-target clip from the reward's range (the env's [-1/(1-g), 0] would be wrong)."""
@@ -164,7 +170,7 @@ class DGAIL(Trainer):
         gen_draws, demo_draws = self.draw_pairs(n, cfg.batch_size, cfg.gen_relabel,
                                                 self.demo_batch, cfg.demo_relabel)
         gen = split_batch(self.agent.to_batch(self.replay.gather(gen_draws)), n)
-        demo = split_batch(self.agent.to_batch(self.demo_buffer.gather(demo_draws)), n)
+        demo = split_batch(self.agent.to_batch(self.gather_demos(demo_draws)), n)
         return list(zip(gen, demo))
 
     def learn(self, gen: dict, demo: dict) -> dict[str, float]:
@@ -225,8 +231,8 @@ class DGAIL(Trainer):
             return {}
         losses = []
         for step in range(1, steps + 1):
-            demo = self.agent.to_batch(self.demo_buffer.sample(
-                self.config.batch_size, self.rng, self.config.demo_relabel))
+            demo = self.agent.to_batch(self.gather_demos(self.demo_buffer.draw(
+                self.config.batch_size, self.rng, self.config.demo_relabel)))
             losses.append(self.agent.bc_step(demo))
             if step % 250 == 0 or step == steps:
                 callbacks.on_pretrain(step, steps)
