@@ -146,12 +146,16 @@ class RunInfo:
     @property
     def label(self) -> str:
         """The method, marked when its networks saw relative inputs (--input-frame relative),
-        when its reward is D's log-odds (--reward-form logit, logit-std) and with the preset its
-        config was built from."""
+        when its reward is D's log-odds (--reward-form logit, logit-std), when its
+        demonstrations were turned (--demo-rotate) and with the preset its config was built
+        from."""
         text = self.method + (" relative" if self.input_frame == "relative" else "")
         form = self.options.get("disc.reward_form")
         if form in LOG_ODDS_LABELS:
             text += f" {LOG_ODDS_LABELS[form]}"
+        turn = self.options.get("demo_rotate", "none")
+        if turn != "none":
+            text += f" turned-{turn}"
         return f"{text} {self.preset}" if self.preset else text
 
     @property

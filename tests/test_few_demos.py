@@ -384,7 +384,8 @@ def test_reward_clip_is_an_option_recorded_in_the_config(tmp_path, demo_file, cl
 
 def test_report_labels_log_odds_runs_apart_from_d_reward_runs():
     """Experiment IV's lines are per label: dgail with D's reward and with its log-odds (the
-    few-demo default) must not be averaged as seeds of one line."""
+    few-demo default), or runs on turned demonstrations, must not be averaged as seeds of one
+    line."""
     from pathlib import Path
 
     from dgail.report import RunInfo
@@ -395,6 +396,9 @@ def test_report_labels_log_odds_runs_apart_from_d_reward_runs():
 
     assert [label(f) for f in ("d", "logit", "logit-std")] == [
         "dgail relative", "dgail relative log-odds", "dgail relative log-odds-std"]
+    turned = RunInfo(Path("r"), "bc", "push", 0, None, None, 25, "relative",
+                     options={"demo_rotate": "c4"})
+    assert turned.label == "bc relative turned-c4"
 
 
 def test_disc_input_noise_blurs_what_d_can_separate_and_comes_from_the_callers_rng():
