@@ -129,23 +129,31 @@ DGAIL_TRAIN_DEFAULTS = {"bc_weight": 1000.0, "im_rows": "demos", "target_updates
 
 
 FEW_DEMOS = 1000
-"""dgail trained on fewer demonstration episodes than this takes FEW_DEMO_DEFAULTS as well."""
-FEW_DEMO_DEFAULTS = {"reward_form": "logit", "input_frame": "relative", "disc_lr": 2e-4}
-"""dgail's defaults below FEW_DEMOS demonstrations (options a user gives still win): the reward
-log D - log(1 - D) instead of D, translation-invariant inputs, and D learning 10 times slower than
-the paper's 2e-3. Chosen on validation tasks with 25 and 100 push demonstrations: D separates the
-few demonstrations from the generator's pairs almost perfectly and the reward D is ~0 on
-everything the policy does, while the log-odds still rank its pairs; at D's own rate D sharpens
-on the same 25 episodes until its ranking no longer guides the policy (push 25 peaks near epoch
-20 and declines), at 2e-4 it keeps improving to 40 epochs (docs/RESULTS.md section 6)."""
+"""A method trained on fewer demonstration episodes than this takes its FEW_DEMO_DEFAULTS too."""
+FEW_DEMO_DEFAULTS = {
+    "dgail": {"reward_form": "logit", "input_frame": "relative", "disc_lr": 2e-4},
+    "bc": {"demo_rotate": "c4"},
+}
+"""Per method, its defaults below FEW_DEMOS demonstrations (options a user gives still win).
+
+dgail: the reward log D - log(1 - D) instead of D, translation-invariant inputs, and D learning 10
+times slower than the paper's 2e-3. Chosen on validation tasks with 25 and 100 push
+demonstrations: D separates the few demonstrations from the generator's pairs almost perfectly
+and the reward D is ~0 on everything the policy does, while the log-odds still rank its pairs; at
+D's own rate D sharpens on the same 25 episodes until its ranking no longer guides the policy
+(push 25 peaks near epoch 20 and declines), at 2e-4 it keeps improving to 40 epochs.
+
+bc: demonstrations turned by random quarter turns about the block's vertical axis
+(dgail.symmetry). On validation tasks it doubled what bc learns from 10 and 25 demonstrations of
+either task and raised 100 push demonstrations from 55 % to 72 % (docs/RESULTS.md section 6)."""
 
 
 def few_demo_defaults(method: str, n_demos: int | None, preset: str | None = None
                       ) -> dict[str, Any]:
     """Option -> value that `dgail train` adds for `method` trained on `n_demos` episodes."""
-    if method != "dgail" or preset is not None or n_demos is None or n_demos >= FEW_DEMOS:
+    if preset is not None or n_demos is None or n_demos >= FEW_DEMOS:
         return {}
-    return dict(FEW_DEMO_DEFAULTS)
+    return dict(FEW_DEMO_DEFAULTS.get(method, {}))
 
 
 def _dgail_default():
@@ -286,7 +294,7 @@ def build_config(method: str, task: str, options: dict[str, Any], demos: str | N
                  preset: str | None = None, n_demos: int | None = None):
     """The method's default config for `task` (or its `preset`'s, see PRESETS), with `options`
     (None values ignored) applied on top. `n_demos`, the number of demonstration episodes it
-    will learn from, adds dgail's few-demonstration defaults below FEW_DEMOS. An option the
+    will learn from, adds the method's few-demonstration defaults below FEW_DEMOS. An option the
     method does not have is an error that names the method's options."""
     spec = get_method(method)
     config = _set_path(spec.default_config(), "loop.task", task)

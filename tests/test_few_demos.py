@@ -206,9 +206,10 @@ def test_demos_sweep_trains_evaluates_and_reports_success_against_the_number_of_
     assert result.exit_code == 0, result.output
     assert (tmp_path / "report" / "fig_demos_push.png").read_bytes()[:4] == b"\x89PNG"
     table = (tmp_path / "report" / "demos.md").read_text().splitlines()
-    rows = [r for r in table if r.startswith("| push | bc relative |")]  # bc's default frame
+    # bc's defaults below 1000 demonstrations: relative inputs, quarter-turned demonstrations
+    rows = [r for r in table if r.startswith("| push | bc relative turned-c4 |")]
     assert [r.split("|")[3].strip() for r in rows] == ["2", "4"]
-    assert [r.split("|")[3:5] for r in table if r.startswith("| push | bc |")] == [
+    assert [r.split("|")[3:5] for r in table if r.startswith("| push | bc turned-c4 |")] == [
         [" 2 ", " 1 "]]
 
 
@@ -316,6 +317,23 @@ def test_dgail_on_few_demonstrations_defaults_to_the_log_odds_reward_and_relativ
     assert paper.disc.reward_form == "d" and paper.loop.ddpg.input_frame == "absolute"
     fd = build_config("ddpgfd", "push", {}, demos="x", n_demos=25)
     assert fd.loop.ddpg.input_frame == "absolute"
+
+
+def test_bc_on_few_demonstrations_defaults_to_quarter_turned_demonstrations(demo_file, cli,
+                                                                            tmp_path):
+    from dgail.methods import FEW_DEMOS
+
+    assert build_config("bc", "push", {}, demos="x", n_demos=25).demo_rotate == "c4"
+    for n in (FEW_DEMOS, None):
+        assert build_config("bc", "push", {}, demos="x", n_demos=n).demo_rotate == "none"
+    given = build_config("bc", "push", {"demo_rotate": "none"}, demos="x", n_demos=25)
+    assert given.demo_rotate == "none"
+    assert build_config("ddpgfd", "push", {}, demos="x", n_demos=25).demo_rotate == "none"
+    result = cli("train", *BC_FLAGS, "--demos", demo_file, "--epochs", "1",
+                 "--run-dir", tmp_path / "r")
+    assert result.exit_code == 0, result.output
+    assert "6 demonstrations (fewer than 1000): --demo-rotate c4" in result.output
+    assert RunDir.open(tmp_path / "r").config()["demo_rotate"] == "c4"
 
 
 def test_dgail_train_counts_the_file_for_its_few_demonstration_defaults(tmp_path, demo_file, cli):
