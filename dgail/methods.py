@@ -131,7 +131,8 @@ DGAIL_TRAIN_DEFAULTS = {"bc_weight": 1000.0, "im_rows": "demos", "target_updates
 FEW_DEMOS = 1000
 """A method trained on fewer demonstration episodes than this takes its FEW_DEMO_DEFAULTS too."""
 FEW_DEMO_DEFAULTS = {
-    "dgail": {"reward_form": "logit", "input_frame": "relative", "disc_lr": 2e-4},
+    "dgail": {"reward_form": "logit", "input_frame": "relative", "disc_lr": 2e-4,
+              "demo_rotate": "c4"},
     "bc": {"demo_rotate": "c4"},
 }
 """Per method, its defaults below FEW_DEMOS demonstrations (options a user gives still win).
@@ -141,7 +142,8 @@ times slower than the paper's 2e-3. Chosen on validation tasks with 25 and 100 p
 demonstrations: D separates the few demonstrations from the generator's pairs almost perfectly
 and the reward D is ~0 on everything the policy does, while the log-odds still rank its pairs; at
 D's own rate D sharpens on the same 25 episodes until its ranking no longer guides the policy
-(push 25 peaks near epoch 20 and declines), at 2e-4 it keeps improving to 40 epochs.
+(push 25 peaks near epoch 20 and declines), at 2e-4 it keeps improving to 40 epochs. Quarter-turned
+demonstrations (as for bc) lifted push 25 on the validation tasks from 72.5 % to 87.5 %.
 
 bc: demonstrations turned by random quarter turns about the block's vertical axis
 (dgail.symmetry). On validation tasks it doubled what bc learns from 10 and 25 demonstrations of

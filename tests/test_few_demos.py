@@ -299,16 +299,16 @@ def test_positive_unlabelled_loss_is_the_non_negative_risk():
         0.9 * sp(-demo).mean().item())
 
 
-def test_dgail_on_few_demonstrations_defaults_to_the_log_odds_reward_and_relative_inputs():
+def test_dgail_on_few_demonstrations_defaults_to_log_odds_relative_inputs_and_turned_demos():
     from dgail.methods import FEW_DEMOS
 
     few = build_config("dgail", "push", {}, demos="x", n_demos=25)
     assert few.disc.reward_form == "logit" and few.loop.ddpg.input_frame == "relative"
-    assert few.disc.lr == 2e-4
+    assert few.disc.lr == 2e-4 and few.demo_rotate == "c4"
     for n in (FEW_DEMOS, None):  # enough demonstrations, or an unknown number: the defaults
         many = build_config("dgail", "push", {}, demos="x", n_demos=n)
         assert many.disc.reward_form == "d" and many.loop.ddpg.input_frame == "absolute"
-        assert many.disc.lr == 2e-3
+        assert many.disc.lr == 2e-3 and many.demo_rotate == "none"
     given = build_config("dgail", "push", {"reward_form": "d", "disc_lr": 1e-3}, demos="x",
                          n_demos=25)
     assert given.disc.reward_form == "d" and given.loop.ddpg.input_frame == "relative"
@@ -352,6 +352,7 @@ def test_dgail_train_counts_the_file_for_its_few_demonstration_defaults(tmp_path
     assert config["disc"]["reward_form"] == "logit"
     assert config["loop"]["ddpg"]["input_frame"] == "relative"
     assert config["disc"]["lr"] == 2e-4 and "--disc-lr 0.0002" in result.output
+    assert config["demo_rotate"] == "c4" and "--demo-rotate c4" in result.output
     result = cli("train", *flags, "--reward-form", "d", "--run-dir", tmp_path / "b")
     config = json.loads((tmp_path / "b" / "config.json").read_text())
     assert result.exit_code == 0 and config["disc"]["reward_form"] == "d"
