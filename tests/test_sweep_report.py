@@ -147,14 +147,15 @@ def test_sweep_runs_locally_and_on_ray_skips_done_jobs_and_report_writes_everyth
     out = tmp_path / "report"
     result = cli("report", root, "--out", out)
     assert result.exit_code == 0, result.output
-    # six demonstrations: dgail's few-demonstration defaults (log-odds reward, relative inputs)
-    for name in ("fig4_success_push.png", "fig67_seeds_push_dgail_relative_log-odds_z2-20_z3-1.png",
-                 "fig5_trajectories_push.png"):
+    # six demonstrations: dgail's few-demonstration defaults (log-odds reward, relative inputs,
+    # quarter-turned demonstrations)
+    seeds_fig = "fig67_seeds_push_dgail_relative_log-odds_turned-c4_z2-20_z3-1.png"
+    for name in ("fig4_success_push.png", seeds_fig, "fig5_trajectories_push.png"):
         assert (out / name).read_bytes()[:4] == b"\x89PNG", name
     table = (out / "imitation.md").read_text()
-    assert re.search(r"\| push \| dgail relative log-odds z2=20 z3=1 \| best \| [12](, 2)? \| 2 \|",
-                     table), table
-    assert "| push | dgail relative log-odds z2=20 z3=1 | last | 2 | 1 |" in table
+    label = r"dgail relative log-odds turned-c4 z2=20 z3=1"
+    assert re.search(rf"\| push \| {label} \| best \| [12](, 2)? \| 2 \|", table), table
+    assert "| push | dgail relative log-odds turned-c4 z2=20 z3=1 | last | 2 | 1 |" in table
     assert len((out / "curves.csv").read_text().splitlines()) == 1 + 2 * 2
 
 
