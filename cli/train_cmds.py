@@ -75,7 +75,8 @@ def train(
         "relabelling (bc, dgail: 0; ddpgfd: HER's 0.8).", "--demo-relabel"),
     demo_rotate: Optional[str] = _opt(
         "bc, dgail, ddpgfd: turn each sampled demo pair about the vertical axis through its "
-        "block: 'c4' (quarter turns), 'so2' (any angle) or 'none' (default).", "--demo-rotate"),
+        "block: 'c4' (quarter turns), 'so2' (any angle) or 'none' (default; bc and dgail below "
+        "1000 demos: c4).", "--demo-rotate"),
     gen_relabel: Optional[float] = _opt("dgail: the same 'future' relabelling of the generator's "
                                         "transitions for D and the critic (0).", "--gen-relabel"),
     demo_ratio: Optional[float] = _opt("Demo samples per exploration sample (1).", "--demo-ratio"),
