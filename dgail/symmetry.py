@@ -23,12 +23,13 @@ from __future__ import annotations
 import numpy as np
 
 from dgail.errors import DgailError
+from dgail.normalizer import OBJECT_POS
 
 ROTATIONS = ("none", "c4", "so2")
 
 # Fetch observation layout (gymnasium-robotics fetch env `_get_obs`, 25 entries)
-GRIP_POS, OBJECT_POS = slice(0, 3), slice(3, 6)
-"""Points: turned about the pivot."""
+GRIP_POS = slice(0, 3)
+"""A point, turned about the pivot like the object's position (OBJECT_POS)."""
 VECTORS = (slice(6, 9), slice(14, 17), slice(17, 20), slice(20, 23))
 """Object relative to gripper, object linear and angular velocity, gripper velocity: turned."""
 OBJECT_ROT = slice(11, 14)
@@ -62,22 +63,21 @@ def _turn_points(p: np.ndarray, pivot: np.ndarray, cos, sin) -> np.ndarray:
     return out
 
 
-def _turn_euler(euler: np.ndarray, angles: np.ndarray) -> np.ndarray:
+def _turn_euler(euler: np.ndarray, cos: np.ndarray, sin: np.ndarray) -> np.ndarray:
     from gymnasium_robotics.utils import rotations
 
-    c, s = np.cos(angles), np.sin(angles)
-    rz = np.zeros((len(angles), 3, 3))
-    rz[:, 0, 0], rz[:, 0, 1], rz[:, 1, 0], rz[:, 1, 1], rz[:, 2, 2] = c, -s, s, c, 1.0
+    rz = np.zeros((len(cos), 3, 3))
+    rz[:, 0, 0], rz[:, 0, 1], rz[:, 1, 0], rz[:, 1, 1], rz[:, 2, 2] = cos, -sin, sin, cos, 1.0
     return rotations.mat2euler(rz @ rotations.euler2mat(euler))
 
 
-def _turn_obs(obs: np.ndarray, pivot: np.ndarray, angles, cos, sin) -> np.ndarray:
+def _turn_obs(obs: np.ndarray, pivot: np.ndarray, cos, sin) -> np.ndarray:
     out = np.array(obs, np.float64, copy=True)
     for part in (GRIP_POS, OBJECT_POS):
         out[:, part] = _turn_points(out[:, part], pivot, cos, sin)
     for part in VECTORS:
         out[:, part][:, :2] = _turn_xy(out[:, part][:, :2], cos, sin)
-    out[:, OBJECT_ROT] = _turn_euler(out[:, OBJECT_ROT], angles)
+    out[:, OBJECT_ROT] = _turn_euler(out[:, OBJECT_ROT], cos, sin)
     return out
 
 
@@ -96,7 +96,7 @@ def rotate_transitions(batch: dict[str, np.ndarray], angles: np.ndarray,
     pivot = np.asarray(obs[:, OBJECT_POS][:, :2], np.float64)
     out = dict(batch)
     for key in ("obs", "obs_next"):
-        out[key] = _turn_obs(batch[key], pivot, angles, cos, sin).astype(batch[key].dtype)
+        out[key] = _turn_obs(batch[key], pivot, cos, sin).astype(batch[key].dtype)
     for key in ("ag", "ag_next", "goal"):
         if key in batch:
             out[key] = _turn_points(batch[key], pivot, cos, sin).astype(batch[key].dtype)
