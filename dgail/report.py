@@ -140,6 +140,9 @@ class RunInfo:
     """The run's `dgail train --preset` ('paper k=2': with its k, episodes per epoch / 100)."""
     variant: str = ""
     """The options that set this run apart from others of the same label (find_runs)."""
+    at_defaults: bool = False
+    """Trained exactly as `dgail train --method M --num-demos N` would train it today (the
+    method's defaults for N, few-demonstration defaults included; seed and epochs aside)."""
     options: dict = field(default_factory=dict, repr=False, compare=False)
     """The run's training options (config.json flattened, bookkeeping left out)."""
 
@@ -233,6 +236,34 @@ def _preset_label(cfg: dict) -> str | None:
     return f"paper k={per_cycle * loop['cycles_per_epoch'] / 100:g}"
 
 
+def at_method_defaults(cfg: dict) -> bool:
+    """Whether a run's config.json is its method's `dgail train` config for its task and number
+    of demonstrations (dgail.methods.build_config with no options), apart from bookkeeping
+    (seed, epochs, workers, ...) and PER_MACHINE. A field missing from the run's
+    config (written before the field existed) counts at its dataclass default, the behaviour
+    from before the option. A run built with a preset is not at the defaults."""
+    from dgail.configs import from_dict, to_dict
+    from dgail.methods import METHOD_NAMES, build_config
+
+    method, n = cfg.get("method"), cfg.get("num_demos")
+    if method not in METHOD_NAMES or cfg["loop"].get("preset"):
+        return False
+    try:
+        default = build_config(method, cfg["loop"]["task"], {"num_demos": n},
+                               demos=cfg.get("demos"), n_demos=n)
+    except DgailError:
+        return False
+    ours = _options({"method": method, **to_dict(from_dict(type(default), cfg))})
+    theirs = _options({"method": method, **to_dict(default)})
+    return all(ours[k] == theirs[k] for k in theirs if k not in PER_MACHINE)
+
+
+PER_MACHINE = {"demos", "loop.ddpg.matmul_dtype"}
+"""Options left out when a run is compared with its method's defaults: where the demonstration
+file lies, and the float format of the updates' products (`dgail train` picks bfloat16 on CPUs
+with bf16 matrix units)."""
+
+
 def find_runs(paths: list[str | Path]) -> list[RunInfo]:
     """Run directories given directly or found (by their metrics.csv) under the given roots."""
     found: list[Path] = []
@@ -254,7 +285,8 @@ def find_runs(paths: list[str | Path]) -> list[RunInfo]:
         frame = cfg["loop"].get("ddpg", {}).get("input_frame", "absolute")
         infos.append(RunInfo(path, method, cfg["loop"]["task"], int(cfg["loop"]["seed"]),
                              cfg.get("zeta2"), cfg.get("zeta3"), cfg.get("num_demos"), frame,
-                             _preset_label(cfg), options=_options(cfg)))
+                             _preset_label(cfg), at_defaults=at_method_defaults(cfg),
+                             options=_options(cfg)))
     _mark_variants(infos)
     return infos
 
@@ -405,15 +437,26 @@ def read_heldout_success(run: Path, checkpoint: str = "last") -> dict | None:
     return max(found, key=lambda item: item[:2])[2] if found else None
 
 
-def demos_points(infos: list[RunInfo]) -> dict[tuple[str, str], dict[int, list[float]]]:
-    """Experiment IV's data: per (task, method), number of demos -> held-out success of the last
-    checkpoint, one value per seed; runs without --num-demos or a held-out result are left out."""
-    points: dict[tuple[str, str], dict[int, list[float]]] = {}
+DEFAULTS_MARK = "(its defaults)"
+"""Experiment IV's line of a method at its `dgail train` defaults for each N: '<method> (its
+defaults)', whichever setting those are at that N."""
+
+
+def demos_points(infos: list[RunInfo]) -> dict[tuple[str, str], dict[int, list[tuple]]]:
+    """Experiment IV's data: per (task, line), number of demos -> (held-out success of the last
+    checkpoint, its epoch), one per seed; runs without --num-demos or a held-out result are left
+    out. A line is a run's label, or '<method> (its defaults)' for the runs at their method's
+    defaults for their N (those count on both)."""
+    points: dict[tuple[str, str], dict[int, list[tuple]]] = {}
     for info in infos:
         ev = read_heldout_success(info.path) if info.num_demos else None
-        if ev is not None:
-            points.setdefault((info.task, info.label), {}).setdefault(
-                int(info.num_demos), []).append(float(ev["success_rate"]))
+        if ev is None:
+            continue
+        value = (float(ev["success_rate"]), ev.get("checkpoint_epoch"))
+        lines = [info.label] + ([f"{info.method} {DEFAULTS_MARK}"] if info.at_defaults else [])
+        for line in lines:
+            points.setdefault((info.task, line), {}).setdefault(
+                int(info.num_demos), []).append(value)
     return points
 
 
@@ -424,7 +467,7 @@ def plot_demos(points: dict[str, dict[int, list[float]]], out: Path, title: str)
     fig, ax = plt.subplots(figsize=(7, 4.2), dpi=120)
     for i, (method, by_n) in enumerate(sorted(points.items())):
         ns = sorted(by_n)
-        vals = [np.array(by_n[n]) for n in ns]
+        vals = [np.array([v[0] for v in by_n[n]]) for n in ns]
         lo, hi = min(map(len, vals)), max(map(len, vals))
         label = f"{method} ({lo if lo == hi else f'{lo}-{hi}'} seed{'s' * (hi > 1)})"
         ax.plot(ns, [v.mean() for v in vals], marker="o", color=f"C{i % 10}", linewidth=2,
@@ -438,15 +481,19 @@ def plot_demos(points: dict[str, dict[int, list[float]]], out: Path, title: str)
     return out
 
 
-def demos_table(points: dict[tuple[str, str], dict[int, list[float]]]) -> str:
-    """Markdown: per task, method and number of demos, held-out success over the seeds."""
-    lines = ["| task | method | demos | seeds | held-out success, mean | min | max |",
-             "|---|---|---|---|---|---|---|"]
-    for (task, method), by_n in sorted(points.items()):
-        for n, vals in sorted(by_n.items()):
-            v = np.array(vals)
-            lines.append(f"| {task} | {method} | {n} | {len(v)} | {100 * v.mean():.1f} % | "
-                         f"{100 * v.min():.1f} % | {100 * v.max():.1f} % |")
+def demos_table(points: dict[tuple[str, str], dict[int, list[tuple]]]) -> str:
+    """Markdown: per task, line (method at its defaults, or setting) and number of demos,
+    held-out success over the seeds and the epochs their last checkpoints were taken at."""
+    lines = ["| task | method | demos | seeds | epochs | held-out success, mean | min | max |",
+             "|---|---|---|---|---|---|---|---|"]
+    order = sorted(points, key=lambda key: (key[0], DEFAULTS_MARK not in key[1], key[1]))
+    for task, method in order:
+        for n, vals in sorted(points[(task, method)].items()):
+            v = np.array([x[0] for x in vals])
+            ep = sorted({x[1] for x in vals if x[1] is not None})
+            epochs = "?" if not ep else (f"{ep[0]}" if len(ep) == 1 else f"{ep[0]}-{ep[-1]}")
+            lines.append(f"| {task} | {method} | {n} | {len(v)} | {epochs} | "
+                         f"{100 * v.mean():.1f} % | {100 * v.min():.1f} % | {100 * v.max():.1f} % |")
     return "\n".join(lines) + "\n"
 
 
@@ -510,10 +557,18 @@ def build_report(paths: list[str | Path], out: str | Path, beta: float = 0.9) ->
                   if several_tasks else curves[i.path] for i in ordered]
     points = demos_points(infos)
     for task in sorted({t for t, _ in points}):
-        per_method = {m: by_n for (t, m), by_n in points.items() if t == task}
-        if any(len(by_n) > 1 for by_n in per_method.values()):
-            written.append(plot_demos(per_method, out / f"fig_demos_{task}.png",
-                                      f"{task}: success against the number of demonstrations"))
+        lines = {m: by_n for (t, m), by_n in points.items() if t == task}
+        defaults = {m: by_n for m, by_n in lines.items() if DEFAULTS_MARK in m}
+        settings = {m: by_n for m, by_n in lines.items() if DEFAULTS_MARK not in m}
+        # the figure: each method at its defaults where runs are; every setting beside it
+        figures = [("", defaults, "each method at its defaults"),
+                   ("_settings", settings, "by setting")] if defaults else \
+            [("", settings, "by setting")]
+        for name, drawn, what in figures:
+            if any(len(by_n) > 1 for by_n in drawn.values()):
+                written.append(plot_demos(drawn, out / f"fig_demos_{task}{name}.png",
+                                          f"{task}: success against the number of "
+                                          f"demonstrations, {what}"))
     if points:
         (out / "demos.md").write_text(demos_table(points))
         written.append(out / "demos.md")

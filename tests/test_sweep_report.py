@@ -180,3 +180,51 @@ def test_report_tells_runs_apart_by_the_options_they_differ_in(tmp_path):
     assert settings["fast-s0"] == (base, 0)  # compiled updates: the same setting
     assert settings["relabel-s0"][0] == f"{base} demo_relabel=0.5"
     assert settings["slow-d-s0"][0] == f"{base} disc.lr=0.0002"
+
+
+def test_experiment_iv_draws_each_method_at_its_defaults_for_each_number_of_demos(tmp_path):
+    """A run is on the '<method> (its defaults)' line when its config is what `dgail train
+    --method M --num-demos N` builds today (seed, epochs and the bf16 choice aside); a config
+    from before an option existed counts at that option's old default."""
+    from dgail.configs import to_dict
+    from dgail.methods import build_config
+    from dgail.report import at_method_defaults, demos_points, demos_table, find_runs
+    from dgail.runs import RunDir
+
+    def config(n, **opts):
+        cfg = build_config("bc", "push", {"num_demos": n, **opts}, demos="/x/push.h5", n_demos=n)
+        return {"method": "bc", **to_dict(cfg)}
+
+    assert at_method_defaults(config(25)) and at_method_defaults(config(1000))
+    assert at_method_defaults(config(25, seed=3, epochs=7))
+    assert at_method_defaults({**config(25), "demos": "/elsewhere/push.h5"})
+    assert not at_method_defaults(config(25, demo_rotate="none"))    # default below 1000: c4
+    assert not at_method_defaults(config(1000, demo_rotate="c4"))    # and none from 1000 on
+    old = config(25)
+    del old["demo_rotate"]  # written before turning existed: it did not turn
+    assert not at_method_defaults(old)
+    dgail = {"method": "dgail", **to_dict(build_config("dgail", "push", {"num_demos": 25},
+                                                       n_demos=25))}
+    assert at_method_defaults(dgail)
+    bf16 = {**dgail, "loop": {**dgail["loop"], "ddpg": {**dgail["loop"]["ddpg"],
+                                                        "matmul_dtype": "bfloat16"}}}
+    assert at_method_defaults(bf16)
+    assert not at_method_defaults({**dgail, "disc": {**dgail["disc"], "reward_form": "d"}})
+    assert not at_method_defaults({"method": "dgail", **to_dict(build_config(
+        "dgail", "push", {}, preset="paper"))})
+
+    runs = {"d25-s0": config(25), "d25-s1": config(25, seed=1), "flat25-s0":
+            config(25, demo_rotate="none"), "d1000-s0": config(1000)}
+    success = {"d25-s0": 0.5, "d25-s1": 0.3, "flat25-s0": 0.2, "d1000-s0": 0.9}
+    for name, cfg in runs.items():
+        run = RunDir.create(tmp_path / name, cfg, command="dgail train")
+        (run.path / "eval").mkdir()
+        (run.path / "eval" / "heldout-last-n500-s0.json").write_text(json.dumps(
+            {"episodes": 500, "success_rate": success[name], "checkpoint_epoch": 10}))
+    points = demos_points(find_runs([tmp_path / n for n in runs]))
+    assert {n: sorted(v[0] for v in vals)
+            for n, vals in points[("push", "bc (its defaults)")].items()} == {
+        25: [0.3, 0.5], 1000: [0.9]}
+    assert [v[0] for v in points[("push", "bc relative")][25]] == [0.2]
+    rows = demos_table(points).splitlines()
+    assert rows[2] == "| push | bc (its defaults) | 25 | 2 | 10 | 40.0 % | 30.0 % | 50.0 % |"
