@@ -561,14 +561,13 @@ def build_report(paths: list[str | Path], out: str | Path, beta: float = 0.9) ->
         defaults = {m: by_n for m, by_n in lines.items() if DEFAULTS_MARK in m}
         settings = {m: by_n for m, by_n in lines.items() if DEFAULTS_MARK not in m}
         # the figure: each method at its defaults where runs are; every setting beside it
-        figures = [("", defaults, "each method at its defaults"),
+        figures = [("", defaults, "methods at their defaults"),
                    ("_settings", settings, "by setting")] if defaults else \
             [("", settings, "by setting")]
         for name, drawn, what in figures:
             if any(len(by_n) > 1 for by_n in drawn.values()):
                 written.append(plot_demos(drawn, out / f"fig_demos_{task}{name}.png",
-                                          f"{task}: success against the number of "
-                                          f"demonstrations, {what}"))
+                                          f"{task}: success vs demonstrations, {what}"))
     if points:
         (out / "demos.md").write_text(demos_table(points))
         written.append(out / "demos.md")
