@@ -141,7 +141,7 @@ class RunInfo:
     variant: str = ""
     """The options that set this run apart from others of the same label (find_runs)."""
     at_defaults: bool = False
-    """Trained exactly as `dgail train --method M --num-demos N` would train it today (the
+    """Trained exactly as `dgail train --method M --num-demos N` would train it in this version (the
     method's defaults for N, few-demonstration defaults included; seed and epochs aside)."""
     options: dict = field(default_factory=dict, repr=False, compare=False)
     """The run's training options (config.json flattened, bookkeeping left out)."""
