@@ -493,7 +493,8 @@ def demos_table(points: dict[tuple[str, str], dict[int, list[tuple]]]) -> str:
             ep = sorted({x[1] for x in vals if x[1] is not None})
             epochs = "?" if not ep else (f"{ep[0]}" if len(ep) == 1 else f"{ep[0]}-{ep[-1]}")
             lines.append(f"| {task} | {method} | {n} | {len(v)} | {epochs} | "
-                         f"{100 * v.mean():.1f} % | {100 * v.min():.1f} % | {100 * v.max():.1f} % |")
+                         f"{100 * v.mean():.1f} % | {100 * v.min():.1f} % | "
+                         f"{100 * v.max():.1f} % |")
     return "\n".join(lines) + "\n"
 
 
