@@ -460,9 +460,9 @@ def demos_points(infos: list[RunInfo]) -> dict[tuple[str, str], dict[int, list[t
     return points
 
 
-def plot_demos(points: dict[str, dict[int, list[float]]], out: Path, title: str) -> Path:
-    """Success against the number of demonstrations (log x): per method the mean over seeds,
-    the seeds' range shaded."""
+def plot_demos(points: dict[str, dict[int, list[tuple]]], out: Path, title: str) -> Path:
+    """Success against the number of demonstrations (log x; demos_points values, (success,
+    epoch) per seed): per method the mean over seeds, the seeds' range shaded."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.2), dpi=120)
     for i, (method, by_n) in enumerate(sorted(points.items())):
