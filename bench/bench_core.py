@@ -157,12 +157,25 @@ def sb3_throughput(steps: int, learning_starts: int = 500) -> float:
     return steps / (time.perf_counter() - clock.t0)
 
 
+def cpu_model() -> str:
+    """The CPU's model name (Linux /proc/cpuinfo), so that a printout says where it was measured."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return "unknown"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--sb3-steps", type=int, default=3000)
     parser.add_argument("--cycles", type=int, default=3)
     args = parser.parse_args()
     torch.set_num_threads(2)
+    print(f"CPU: {cpu_model()}; fastest matmul dtype here: {best_matmul_dtype()}")
     raw = raw_env_rate()
     print(f"raw env (1 process, random actions):   {raw:8.0f} steps/s")
     coll = rollout_rate()
