@@ -89,7 +89,7 @@ def plot_success(curves: list[Curve], out: str | Path, title: str = "", x: str =
             fontsize=7, va="bottom", color="dimgrey")
     ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    place_legend(ax, fig)
     if title:
         ax.set_title(title)
     fig.tight_layout()
@@ -322,6 +322,26 @@ def plot_methods(groups: dict[str, list[Curve]], out: Path, title: str, beta: fl
     return out
 
 
+LEGEND_INSIDE = 12
+"""Legend entries that fit inside the axes; a figure with more puts them below, in columns."""
+
+
+def place_legend(ax, fig) -> int:
+    """Inside the axes for up to LEGEND_INSIDE entries; below them, in two or three columns, for
+    more, the figure growing by the legend's height so the axes keep their size. Returns the
+    legend's number of columns."""
+    n = len(ax.get_legend_handles_labels()[1])
+    if n <= LEGEND_INSIDE:
+        ax.legend(loc="best", fontsize=8)
+        return 1
+    ncol = 2 if n <= 40 else 3
+    width, height = fig.get_size_inches()
+    fig.set_size_inches(width * (1 if ncol == 2 else 1.4), height + 0.13 * -(-n // ncol) + 0.4)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=ncol, fontsize=6,
+              frameon=False)
+    return ncol
+
+
 def _finish(ax, fig, out: Path, title: str, note: str, xlabel: str = "epoch",
             ylabel: str = "success rate", note_top: bool = False):
     plt = _pyplot()
@@ -330,7 +350,7 @@ def _finish(ax, fig, out: Path, title: str, note: str, xlabel: str = "epoch",
     ax.set_ylabel(ylabel)
     ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3, which="both")
-    ax.legend(loc="best", fontsize=8)
+    place_legend(ax, fig)
     ax.text(0.01, 0.98 if note_top else 0.02, note, transform=ax.transAxes, fontsize=7,
             va="top" if note_top else "bottom", color="dimgrey")
     ax.set_title(title)
@@ -460,9 +480,23 @@ def demos_points(infos: list[RunInfo]) -> dict[tuple[str, str], dict[int, list[t
     return points
 
 
+def epochs_text(vals: list[tuple]) -> str:
+    """The epochs of a point's last checkpoints ((success, epoch) per seed): '40', '6-20', '?'."""
+    ep = sorted({x[1] for x in vals if x[1] is not None})
+    return "?" if not ep else (f"{ep[0]}" if len(ep) == 1 else f"{ep[0]}-{ep[-1]}")
+
+
+def point_epoch_labels(by_n: dict[int, list[tuple]]) -> dict[int, str]:
+    """Per number of demos, 'E ep' when a line's points were trained for different epochs (so
+    the figure says which points are comparable); {} when every point has the same epochs."""
+    texts = {n: epochs_text(vals) for n, vals in by_n.items()}
+    return {n: f"{t} ep" for n, t in texts.items()} if len(set(texts.values())) > 1 else {}
+
+
 def plot_demos(points: dict[str, dict[int, list[tuple]]], out: Path, title: str) -> Path:
     """Success against the number of demonstrations (log x; demos_points values, (success,
-    epoch) per seed): per method the mean over seeds, the seeds' range shaded."""
+    epoch) per seed): per method the mean over seeds, the seeds' range shaded, and each point
+    labelled with its epochs where a line's points differ in them."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.2), dpi=120)
     for i, (method, by_n) in enumerate(sorted(points.items())):
@@ -474,6 +508,10 @@ def plot_demos(points: dict[str, dict[int, list[tuple]]], out: Path, title: str)
                 label=label)
         ax.fill_between(ns, [v.min() for v in vals], [v.max() for v in vals],
                         color=f"C{i % 10}", alpha=0.15)
+        for n, text in point_epoch_labels(by_n).items():
+            ax.annotate(text, (n, float(np.mean([v[0] for v in by_n[n]]))), fontsize=7,
+                        color=f"C{i % 10}", textcoords="offset points",
+                        xytext=(4, 5 if i % 2 else -11))  # odd lines above, even below
     ax.set_xscale("log")
     _finish(ax, fig, out, title, "mean over seeds; band: min-max",
             xlabel="demonstrations (episodes)", ylabel="held-out success (last checkpoint)",
@@ -490,9 +528,7 @@ def demos_table(points: dict[tuple[str, str], dict[int, list[tuple]]]) -> str:
     for task, method in order:
         for n, vals in sorted(points[(task, method)].items()):
             v = np.array([x[0] for x in vals])
-            ep = sorted({x[1] for x in vals if x[1] is not None})
-            epochs = "?" if not ep else (f"{ep[0]}" if len(ep) == 1 else f"{ep[0]}-{ep[-1]}")
-            lines.append(f"| {task} | {method} | {n} | {len(v)} | {epochs} | "
+            lines.append(f"| {task} | {method} | {n} | {len(v)} | {epochs_text(vals)} | "
                          f"{100 * v.mean():.1f} % | {100 * v.min():.1f} % | "
                          f"{100 * v.max():.1f} % |")
     return "\n".join(lines) + "\n"

@@ -228,3 +228,37 @@ def test_experiment_iv_draws_each_method_at_its_defaults_for_each_number_of_demo
     assert [v[0] for v in points[("push", "bc relative")][25]] == [0.2]
     rows = demos_table(points).splitlines()
     assert rows[2] == "| push | bc (its defaults) | 25 | 2 | 10 | 40.0 % | 30.0 % | 50.0 % |"
+
+
+def test_experiment_iv_figure_labels_points_with_their_epochs_only_where_a_line_mixes_them():
+    """A line whose points were trained for different epochs says so at each point (a 6-epoch
+    point beside a 40-epoch one is not the same measurement); a line of equal epochs does not."""
+    from dgail.report import epochs_text, point_epoch_labels
+
+    assert epochs_text([(0.5, 6), (0.4, 20)]) == "6-20"
+    assert epochs_text([(0.5, None)]) == "?"
+    mixed = {10: [(0.08, 6), (0.08, 6)], 100: [(0.94, 40), (0.97, 40)], 1000: [(0.1, 6)]}
+    assert point_epoch_labels(mixed) == {10: "6 ep", 100: "40 ep", 1000: "6 ep"}
+    assert point_epoch_labels({10: [(0.2, 10)], 25: [(0.5, 10), (0.4, 10)]}) == {}
+
+
+def test_a_figure_with_many_runs_puts_its_legend_below_the_axes_and_grows_to_keep_them():
+    """Up to LEGEND_INSIDE entries the legend sits inside the axes; beyond, it goes below in
+    columns and the figure grows, so the axes are not squeezed by the legend."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from dgail.report import LEGEND_INSIDE, place_legend
+
+    for n, ncol in ((3, 1), (LEGEND_INSIDE + 1, 2), (41, 3)):
+        fig, ax = plt.subplots(figsize=(7, 4.2))
+        for i in range(n):
+            ax.plot([0, 1], [i, i], label=f"run {i}")
+        assert place_legend(ax, fig) == ncol
+        legend = ax.get_legend()
+        assert len(legend.get_texts()) == n and legend._ncols == ncol
+        assert (fig.get_size_inches()[1] == 4.2) == (ncol == 1)
+        fig.tight_layout()
+        assert ax.get_position().height * fig.get_size_inches()[1] > 2.5  # inches of plot left
+        plt.close(fig)
