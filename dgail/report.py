@@ -504,12 +504,13 @@ def plot_demos(points: dict[str, dict[int, list[tuple]]], out: Path, title: str)
         vals = [np.array([v[0] for v in by_n[n]]) for n in ns]
         lo, hi = min(map(len, vals)), max(map(len, vals))
         label = f"{method} ({lo if lo == hi else f'{lo}-{hi}'} seed{'s' * (hi > 1)})"
-        ax.plot(ns, [v.mean() for v in vals], marker="o", color=f"C{i % 10}", linewidth=2,
+        means = {n: float(v.mean()) for n, v in zip(ns, vals)}
+        ax.plot(ns, list(means.values()), marker="o", color=f"C{i % 10}", linewidth=2,
                 label=label)
         ax.fill_between(ns, [v.min() for v in vals], [v.max() for v in vals],
                         color=f"C{i % 10}", alpha=0.15)
         for n, text in point_epoch_labels(by_n).items():
-            ax.annotate(text, (n, float(np.mean([v[0] for v in by_n[n]]))), fontsize=7,
+            ax.annotate(text, (n, means[n]), fontsize=7,
                         color=f"C{i % 10}", textcoords="offset points",
                         xytext=(4, 5 if i % 2 else -11))  # odd lines above, even below
     ax.set_xscale("log")
