@@ -198,6 +198,7 @@ class Trainer:
         seeds = task_seeds("monitor", self.loop.seed, n, start=self.epoch * n)
         stats = evaluate_policy(self.venv, self.agent.policy(), seeds)
         out = {"eval/success_rate": stats["success_rate"],
+               "eval/ever_success_rate": stats["ever_success_rate"],
                "eval/steps_to_success": stats["mean_steps_to_success"]}
         if self.demo_success_rate is not None:
             out["demo/success_rate"] = self.demo_success_rate
