@@ -63,9 +63,11 @@ def print_eval_table(result: dict, title: str) -> None:
     from rich.table import Table
 
     table = Table(title=title)
-    for col in ("episodes", "success rate", "steps to first success", "completion time"):
+    for col in ("episodes", "success rate", "at any step",
+                "steps to first success", "completion time"):
         table.add_column(col, justify="right")
     table.add_row(str(result["episodes"]), f"{100 * result['success_rate']:.2f} %",
+                  f"{100 * result['ever_success_rate']:.2f} %",
                   f"{result['mean_steps_to_success']:.2f}", f"{result['completion_time']:.2f}")
     console.print(table)
     console.print(f"policy: {result['policy']}  seeds "

@@ -56,6 +56,12 @@ def train(
         "the object, no absolute positions; translation-invariant).", "--input-frame"),
     reward_action: Optional[str] = _opt("'policy': r = D(s, mu(s)) (eq. 15); 'stored': D(s, a).",
                                         "--reward-action"),
+    disc_gen_action: Optional[str] = _opt(
+        "D's generator pairs (eq. 12): 'stored' (the replayed, noisy action; default) or "
+        "'policy' (s, mu(s)), detached.", "--disc-gen-action"),
+    log_eps: Optional[float] = _opt(
+        "-log D with D clipped to [eps, 1-eps] (no gradient where D < eps; float32 code of the "
+        "paper's era); 0 = exact softplus (default).", "--log-eps"),
     reward_form: Optional[str] = _opt("d (dgail), -log(1-d) (sgail), logit (dgail below 1000 "
                                       "demos) or logit-std (standardised per batch).",
                                       "--reward-form"),

@@ -8,6 +8,7 @@ normalised s|g, so both see the same inputs. A generator only sees `reward(x, a)
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,6 +44,12 @@ class DiscriminatorConfig:
     """Beyond the paper: clip the reward to [-c, c] (0 = off). With 'logit' D's log-odds on the
     generator's pairs grow without bound as D sharpens on few demonstrations (-600 after 40
     epochs on 25), past what the TD-target clip assumes; c bounds both the reward and Q's range."""
+    log_eps: float = 0.0
+    """A reading of eq. (16) the paper leaves open: 0 = -log D computed exactly, as
+    softplus(-logit), whose gradient per logit unit stays -1 however sure D is; eps > 0 = -log of
+    D clipped to [eps, 1 - eps], as `log(clip(D, eps, 1 - eps))` of float32 code of the paper's
+    era: rows where D < eps (logit below log(eps / (1 - eps)), -18.4 for 1e-8) give no gradient.
+    The same clip applies to the reward forms that take a log of D ('-log(1-d)', 'logit')."""
     input_noise: float = 0.0
     """Beyond the paper: std of Gaussian noise added to D's training inputs (the normalised s|g
     and the action, both halves, fresh each step; instance noise, Sønderby et al. 2017), so that
@@ -54,6 +61,8 @@ class DiscriminatorConfig:
             raise DgailError(f"reward form must be one of {REWARD_FORMS}, not {self.reward_form!r}")
         if not 0.0 <= self.pu_prior < 1.0:
             raise DgailError(f"the PU prior must be in [0, 1), not {self.pu_prior}")
+        if not 0.0 <= self.log_eps < 0.5:
+            raise DgailError(f"the log's eps must be in [0, 0.5), not {self.log_eps}")
         if min(self.lr, self.grad_penalty, self.reward_clip, self.input_noise) < 0:
             raise DgailError(f"discriminator lr, grad_penalty, reward_clip and input_noise must "
                              f"be >= 0, not {self.lr}, {self.grad_penalty}, {self.reward_clip}, "
@@ -78,9 +87,27 @@ class DiscriminatorConfig:
         return -20.0, 20.0
 
 
-def reward_from_logit(logit: torch.Tensor, form: str, clip: float = 0.0) -> torch.Tensor:
-    """The generator's reward from D's logits, one per row (see DiscriminatorConfig.reward_form
-    and .reward_clip)."""
+def clip_logit(logit: torch.Tensor, eps: float) -> torch.Tensor:
+    """The logit of D clipped to [eps, 1 - eps] (DiscriminatorConfig.log_eps); eps = 0: as is.
+    Where the clip holds, the gradient through it is zero."""
+    if eps == 0:
+        return logit
+    bound = math.log((1.0 - eps) / eps)
+    return logit.clamp(-bound, bound)
+
+
+def neg_log_d(logit: torch.Tensor, eps: float = 0.0) -> torch.Tensor:
+    """-log D per row from D's logits: softplus(-logit), exactly (eps = 0), or -log of D clipped
+    to [eps, 1 - eps] (no gradient where D < eps)."""
+    return F.softplus(-clip_logit(logit, eps))
+
+
+def reward_from_logit(logit: torch.Tensor, form: str, clip: float = 0.0,
+                      log_eps: float = 0.0) -> torch.Tensor:
+    """The generator's reward from D's logits, one per row (see DiscriminatorConfig.reward_form,
+    .reward_clip and .log_eps)."""
+    if form != "d":
+        logit = clip_logit(logit, log_eps)
     if form == "d":
         reward = torch.sigmoid(logit)
     elif form == "-log(1-d)":
@@ -171,10 +198,10 @@ class Discriminator:
     @torch.no_grad()
     def reward(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         return reward_from_logit(self.net(x, action).float(), self.config.reward_form,
-                                 self.config.reward_clip)
+                                 self.config.reward_clip, self.config.log_eps)
 
     def neg_log_d(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """-log D(x, a) per row, differentiable w.r.t. the action (the IM loss of eq. 16); D's
-        own weights get no gradient from it."""
+        own weights get no gradient from it. With config.log_eps, D is clipped first."""
         with frozen(self.net):
-            return F.softplus(-self.net(x, action).float())
+            return neg_log_d(self.net(x, action).float(), self.config.log_eps)

@@ -22,7 +22,7 @@ import torch.nn.functional as F
 from torch.func import grad
 
 from dgail.errors import DgailError
-from dgail.discriminator import disc_loss as discriminator_loss, reward_from_logit
+from dgail.discriminator import disc_loss as discriminator_loss, neg_log_d, reward_from_logit
 
 
 # ---------------------------------------------------------------- the networks, functionally
@@ -165,8 +165,12 @@ class CompiledDDPG:
 def _dgail_step(actor, critic, actor_t, critic_t, disc, actor_m, critic_m, disc_m, actor_hp,
                 critic_hp, disc_hp, gen_x, gen_xn, gen_a, demo_x, demo_xn, demo_a, s):
     ma, dt = s["max_action"], _HIDDEN_DTYPE[s["dtype"]]
-    # 1. the discriminator, eq. (12): N_d steps
-    d_x, d_a = torch.cat([demo_x, gen_x]), torch.cat([demo_a, gen_a])
+    # 1. the discriminator, eq. (12): N_d steps (the generator's pairs stored, or (s, mu(s)))
+    d_gen_a = gen_a
+    if s["disc_gen_action"] == "policy":
+        with torch.no_grad():
+            d_gen_a = _actor(actor, gen_x, ma, dt)
+    d_x, d_a = torch.cat([demo_x, gen_x]), torch.cat([demo_a, d_gen_a])
     n_demo = demo_x.shape[0]
     d_out = []
     for _ in range(s["disc_updates"]):
@@ -191,7 +195,7 @@ def _dgail_step(actor, critic, actor_t, critic_t, disc, actor_m, critic_m, disc_
         pi_all = _actor(actor, x, ma, dt)
         judged = pi_all if s["reward_action"] == "policy" else action
         reward = reward_from_logit(_state_action(disc, x, judged, ma, dt), s["reward_form"],
-                                   s["reward_clip"])
+                                   s["reward_clip"], s["log_eps"])
     loss_c, q = _critic_step(critic, actor_t, critic_t, critic_m, critic_hp, x, x_next, action,
                              reward, s["gamma"], s["lo"], s["hi"], ma, dt)
 
@@ -208,7 +212,8 @@ def _dgail_step(actor, critic, actor_t, critic_t, disc, actor_m, critic_m, disc_
         terms = {}
         if im_on:  # (slices, not masks: the compiler keeps static shapes)
             xi, pii = xr[im_part], pi[im_part]
-            im = s["zeta2"] * F.softplus(-_state_action(disc, xi, pii, ma, dt)).mean()
+            im = s["zeta2"] * neg_log_d(_state_action(disc, xi, pii, ma, dt),
+                                        s["log_eps"]).mean()
             loss, terms["loss/im"] = loss + im, im
         if s["zeta3"]:
             mean = pi.mean(0) if s["action_loss_mean"] == "policy" else ar.mean(0)
@@ -252,6 +257,7 @@ class CompiledDGAIL:
             "max_action": float(trainer.spec.max_action), "disc_updates": int(cfg.disc_updates),
             "reward_action": cfg.reward_action, "reward_form": cfg.disc.reward_form,
             "pu_prior": float(cfg.disc.pu_prior), "reward_clip": float(cfg.disc.reward_clip),
+            "log_eps": float(cfg.disc.log_eps), "disc_gen_action": cfg.disc_gen_action,
             "gamma": float(trainer.agent.config.gamma), "lo": float(lo), "hi": float(hi),
             "actor_on_demos": bool(cfg.actor_on_demos), "zeta1": float(cfg.zeta1),
             "zeta2": float(cfg.zeta2), "zeta3": float(cfg.zeta3), "im_rows": cfg.im_rows,

@@ -61,13 +61,15 @@ DDPG_OPTIONS = {"polyak": "loop.ddpg.polyak", "matmul_dtype": "loop.ddpg.matmul_
 DISC_OPTIONS = {"reward_form": "disc.reward_form", "disc_lr": "disc.lr",
                 "grad_penalty": "disc.grad_penalty", "pu_prior": "disc.pu_prior",
                 "reward_clip": "disc.reward_clip", "disc_input_noise": "disc.input_noise",
+                "log_eps": "disc.log_eps",
                 "disc_updates": "disc_updates",
                 "num_demos": "num_demos"}
 DGAIL_OPTIONS = {
     **LOOP_OPTIONS, **DDPG_OPTIONS, **DISC_OPTIONS,
     "zeta1": "zeta1", "zeta2": "zeta2", "zeta3": "zeta3", "updates": "updates_per_cycle",
     "batch_size": "batch_size", "noise": "noise_eps", "random_eps": "random_eps",
-    "reward_action": "reward_action", "actor_on_demos": "actor_on_demos",
+    "reward_action": "reward_action", "disc_gen_action": "disc_gen_action",
+    "actor_on_demos": "actor_on_demos",
     "action_loss_mean": "action_loss_mean", "demo_ratio": "demo_ratio",
     "bc_weight": "bc_weight", "q_filter": "bc_q_filter", "im_rows": "im_rows",
     "target_updates": "target_updates", "pretrain_steps": "pretrain_steps",
@@ -221,7 +223,7 @@ def paper_settings(method: str, k: float = PAPER_WORKERS) -> dict[str, Any]:
         "im_rows": "all", "action_loss_mean": "policy", "bc_weight": 0.0,
         "pretrain_steps": 0, "target_updates": "cycle", "demo_ratio": 1.0,
         "reward_action": "policy", "disc.reward_form": "d", "disc.lr": 2e-3,
-        "disc.adam_betas": (0.9, 0.99),
+        "disc.adam_betas": (0.9, 0.99), "disc.log_eps": 0.0, "disc_gen_action": "stored",
         "disc_updates": 1, "noise_eps": 0.2, "random_eps": 0.0, "demo_relabel": 0.0,
         "gen_relabel": 0.0, "num_demos": PAPER_DEMOS,
     }

@@ -65,6 +65,9 @@ def _trainers(method, tmp_path, demo_file, options):
 @pytest.mark.parametrize("options", [
     # the paper preset's eq. (16): actor on the exploration rows, IM loss on them
     {"actor_on_demos": False, "im_rows": "all", "bc_weight": 0.0, "pretrain_steps": 0},
+    # its open readings: a saturating -log D, D's generator pairs (s, mu(s))
+    {"actor_on_demos": False, "im_rows": "all", "bc_weight": 0.0, "pretrain_steps": 0,
+     "log_eps": 1e-8, "disc_gen_action": "policy"},
     # the dgail train defaults: actor on both halves, IM on demo rows, BC with the Q-filter,
     # rewards and the action-loss mean from the stored actions
     {"bc_weight": 1000.0, "q_filter": True, "im_rows": "demos", "pretrain_steps": 0,

@@ -4,7 +4,7 @@ Per cycle (an "episode" of Algorithm 1, batched over n_envs environments):
   collect n_envs exploration episodes with Gaussian noise into R_E;
   repeat `updates_per_cycle` times (N):
       sample B transitions from R_E and B from R_D (random sampling, 1:1; fresh each iteration);
-      N_d discriminator steps by eq. (12);
+      N_d discriminator steps by eq. (12) (the generator's pairs: stored, or (s, mu(s)));
       one critic step by eqs. (13)-(15) on both halves, the reward computed now from the current
       D (eq. 15: r = D(s|g, mu(s|g)); or D(s|g, a_stored) as an option), never stored;
       one actor step by eq. (16) on the exploration half:
@@ -28,6 +28,7 @@ from dgail.symmetry import check_rotation
 from dgail.loop import LoopConfig, Trainer, mean_metrics
 
 REWARD_ACTIONS = ("policy", "stored")
+DISC_GEN_ACTIONS = ("stored", "policy")
 IM_ROWS = ("all", "demos", "exploration")
 ACTION_MEANS = ("policy", "stored")
 
@@ -61,6 +62,10 @@ class DGAILConfig:
     """Probability of a uniformly random action (off: the paper uses Gaussian noise only)."""
     reward_action: str = "policy"
     """'policy': r = D(s, mu(s)) as eq. (15); 'stored': r = D(s, a) of the replayed pair."""
+    disc_gen_action: str = "stored"
+    """A reading of eq. (12) the paper leaves open: D's generator pairs are (s, a_stored), the
+    replayed action with its exploration noise ('stored'), or (s, mu(s)) from the current actor,
+    detached, the pair eqs. (15)-(16) feed D ('policy')."""
     action_loss_mean: str = "policy"
     """Mean in the action loss: 'policy' (batch mean of mu(s)) or 'stored' (of replayed actions)."""
     actor_on_demos: bool = True
@@ -100,6 +105,8 @@ class DGAILConfig:
     def __post_init__(self):
         if self.reward_action not in REWARD_ACTIONS:
             raise DgailError(f"reward_action must be one of {REWARD_ACTIONS}")
+        if self.disc_gen_action not in DISC_GEN_ACTIONS:
+            raise DgailError(f"disc_gen_action must be one of {DISC_GEN_ACTIONS}")
         if self.target_updates not in ("episode", "cycle"):
             raise DgailError("target_updates must be 'episode' or 'cycle'")
         if self.im_rows not in IM_ROWS:
@@ -181,8 +188,12 @@ class DGAIL(Trainer):
         # 1. the discriminator, eq. (12): N_d steps, demonstrations towards 1, the generator's
         #    pairs towards 0
         metrics = {}
+        gen_action = gen["action"]
+        if cfg.disc_gen_action == "policy" and cfg.disc_updates:
+            with torch.no_grad(), agent.autocast():
+                gen_action = agent.actor(gen["x"]).float()
         for _ in range(cfg.disc_updates):
-            metrics = self.disc.update(demo["x"], demo["action"], gen["x"], gen["action"],
+            metrics = self.disc.update(demo["x"], demo["action"], gen["x"], gen_action,
                                        agent.autocast(), self.rng)
         batch = {k: torch.cat([gen[k], demo[k]]) for k in ("x", "x_next", "action")}
         batch["is_demo"] = torch.cat([torch.zeros(len(gen["x"])), torch.ones(len(demo["x"]))])

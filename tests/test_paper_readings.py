@@ -1,0 +1,128 @@
+"""The readings of eqs. (12) and (16) the paper leaves open (docs/methods.md, "--preset paper"):
+a saturating -log D (`--log-eps`), D's generator pairs from mu(s) (`--disc-gen-action policy`),
+and success at any step beside success at the last step."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F
+
+from dgail.discriminator import DiscriminatorConfig, neg_log_d, reward_from_logit
+from dgail.evaluation import evaluate_policy
+from dgail.envs import VecEnv, task_seeds
+from dgail.methods import build_config
+
+from test_dgail import gen_and_demo, make_trainer
+
+
+def test_saturating_log_has_no_gradient_below_its_threshold_and_is_exact_above():
+    eps = 1e-8
+    threshold = float(np.log(eps / (1 - eps)))  # -18.42
+    logit = torch.tensor([-60.0, -30.0, -19.0, -18.0, -5.0, 0.0, 3.0], requires_grad=True)
+    loss = neg_log_d(logit, eps)
+    loss.sum().backward()
+    below, above = logit.detach() < threshold, logit.detach() > threshold
+    assert torch.all(logit.grad[below] == 0)
+    assert loss[below].detach().numpy() == pytest.approx(np.full(int(below.sum()), -np.log(eps)),
+                                                         rel=1e-6)
+    exact = F.softplus(-logit.detach())
+    torch.testing.assert_close(loss[above].detach(), exact[above])
+    torch.testing.assert_close(logit.grad[above], -torch.sigmoid(-logit.detach())[above])
+    # eps = 0 is the exact softplus everywhere: the gradient never vanishes
+    exact_loss = neg_log_d(logit.detach().requires_grad_(True))
+    torch.testing.assert_close(exact_loss, exact)
+    # the log-odds reward is clipped the same way, the 'd' reward not at all
+    clipped = reward_from_logit(torch.tensor([-40.0, 40.0]), "logit", log_eps=eps)
+    torch.testing.assert_close(clipped, torch.tensor([threshold, -threshold]))
+    torch.testing.assert_close(reward_from_logit(torch.tensor([-40.0]), "d", log_eps=eps),
+                               torch.sigmoid(torch.tensor([-40.0])))
+
+
+def test_the_im_loss_reads_the_saturating_log(tmp_path, demo_file):
+    trainer = make_trainer(tmp_path, demo_file, disc=DiscriminatorConfig(log_eps=1e-8))
+    gen, _ = gen_and_demo(trainer, demo_file)
+    with torch.no_grad():  # D's output bias: half the rows hopeless (logit ~ -50), half not
+        trainer.disc.net.net[-1].bias.fill_(-50.0)
+    pi = trainer.agent.actor(gen["x"]).detach().requires_grad_(True)
+    logits = trainer.disc.logits(gen["x"], pi.detach()).detach()
+    assert torch.all(logits < np.log(1e-8))
+    loss, _ = trainer._im_loss(trainer.agent, {**gen, "is_demo": torch.zeros(len(pi))}, pi)
+    loss.backward()
+    assert torch.all(pi.grad == 0)  # every row past the clip: the IM loss gives no gradient
+    exact = make_trainer(tmp_path, demo_file, name="exact")
+    exact.disc.net.load_state_dict(trainer.disc.net.state_dict())
+    pi.grad = None
+    loss, _ = exact._im_loss(exact.agent, {**gen, "is_demo": torch.zeros(len(pi))}, pi)
+    loss.backward()
+    assert pi.grad.abs().sum() > 0  # the exact -log D pushes on the same rows
+
+
+def test_discriminator_trains_on_the_policys_actions_with_disc_gen_action_policy(
+        tmp_path, demo_file, monkeypatch):
+    seen = {}
+    for reading in ("stored", "policy"):
+        trainer = make_trainer(tmp_path, demo_file, name=reading, disc_gen_action=reading)
+        gen, demo = gen_and_demo(trainer, demo_file)
+        gen["action"] = torch.full_like(gen["action"], 0.5)  # stored actions unlike any mu(s)
+        captured = []
+        update = trainer.disc.update
+        monkeypatch.setattr(trainer.disc, "update", lambda dx, da, gx, ga, *a, **k: (
+            captured.append(ga.clone()), update(dx, da, gx, ga, *a, **k))[1])
+        with torch.no_grad():
+            expected = trainer.agent.actor(gen["x"])
+        trainer.learn(gen, demo)
+        seen[reading] = (captured[0], expected, gen["action"])
+    stored_pairs, _, stored = seen["stored"]
+    torch.testing.assert_close(stored_pairs, stored)
+    policy_pairs, mu, stored = seen["policy"]
+    torch.testing.assert_close(policy_pairs, mu)
+    assert not torch.allclose(policy_pairs, stored)
+    assert not policy_pairs.requires_grad  # detached: D's loss never reaches the actor
+
+
+def test_readings_resolve_are_recorded_and_resume(tmp_path, demo_file, cli):
+    config = build_config("dgail", "push", {"log_eps": 1e-8, "disc_gen_action": "policy"},
+                          demos="x", preset="paper")
+    assert config.disc.log_eps == 1e-8 and config.disc_gen_action == "policy"
+    paper = build_config("dgail", "push", {}, demos="x", preset="paper")
+    assert paper.disc.log_eps == 0.0 and paper.disc_gen_action == "stored"  # the preset as before
+    run = tmp_path / "run"
+    args = ["train", "--demos", str(demo_file), "--epochs", "1", "--cycles", "1", "--n-envs", "2",
+            "--test-episodes", "2", "--updates", "2", "--batch-size", "16", "--workers", "0",
+            "--pretrain-steps", "0", "--log-eps", "1e-8", "--disc-gen-action", "policy",
+            "--run-dir", str(run)]
+    result = cli(*args)
+    assert result.exit_code == 0, result.output
+    saved = json.loads((run / "config.json").read_text())
+    assert saved["disc"]["log_eps"] == 1e-8 and saved["disc_gen_action"] == "policy"
+    result = cli("train", "--resume", str(run), "--epochs", "2")
+    assert result.exit_code == 0, result.output
+    saved = json.loads((run / "config.json").read_text())
+    assert saved["disc"]["log_eps"] == 1e-8 and saved["disc_gen_action"] == "policy"
+    rows = (run / "metrics.csv").read_text().splitlines()
+    assert len(rows) == 3 and "eval/ever_success_rate" in rows[0]
+
+
+def test_success_at_any_step_counts_a_goal_met_and_left(tmp_path):
+    """The builtin pick-and-place expert until the block is at the goal, then: open the gripper
+    and rise. Where the goal is in the air the block falls out of it, so those episodes succeed at
+    some step and not at the last one; both figures come from the same episodes."""
+    from dgail.checkpoints import PolicyCheckpoint, builtin_policy
+
+    expert = PolicyCheckpoint(builtin_policy("expert-pick-and-place"))
+    n = 8
+    released = np.zeros(n, bool)
+
+    def let_go(obs, goal):
+        action = np.asarray(expert.act(obs, goal), np.float32)
+        released[np.linalg.norm(obs[:, 3:6] - goal, axis=-1) < 0.045] = True
+        action[released] = [0.0, 0.0, 1.0, 1.0]
+        return action
+
+    with VecEnv("pick-and-place", n, workers=0) as venv:
+        stats = evaluate_policy(venv, let_go, task_seeds("heldout", 0, n), breakdown=True)
+    lost = stats["outcomes"]["lost_after_success"]
+    assert lost >= 2 and stats["success_rate"] < 1
+    assert stats["ever_success_rate"] == pytest.approx(stats["success_rate"] + lost / n)
