@@ -1,4 +1,4 @@
-"""`dgail demos record|info|validate|export`."""
+"""`dgail demos record|info|validate|compare|export|merge|filter|split|view`."""
 
 from __future__ import annotations
 
@@ -78,15 +78,26 @@ def demos_record(
 
 @demos_app.command("info")
 @user_errors
-def demos_info(path: Path = typer.Argument(..., help="An .h5 file or a LeRobot directory.")):
-    """Summary of a demonstration dataset."""
-    print_info(path)
+def demos_info(
+    path: Path = typer.Argument(..., help="An .h5 file, a LeRobot or a Minari directory."),
+    episodes: Optional[str] = typer.Option(
+        None, "--episodes", help="Also list these episodes (e.g. 0:20,35; ':' for all): seed, "
+                                 "success, first success step."),
+):
+    """Summary of a demonstration dataset (with --episodes, one line per episode)."""
+    print_info(path, episodes)
 
 
-def print_info(path: Path) -> None:
+def print_info(path: Path, episodes: str | None = None) -> None:
     from dgail.data import load_demos
 
-    info = load_demos(path).summary()
+    demos = load_demos(path)
+    chosen = None
+    if episodes is not None:  # checked before anything is printed
+        from dgail.data.curate import parse_episodes
+
+        chosen = parse_episodes(episodes, demos.n_episodes)
+    info = demos.summary()
     table = Table(title=str(path), show_header=False)
     table.add_column("key", style="bold")
     table.add_column("value")
@@ -107,6 +118,21 @@ def print_info(path: Path) -> None:
     ]
     for key, value in rows:
         table.add_row(key, value)
+    console.print(table)
+    if chosen is not None:
+        print_episodes(demos, chosen)
+
+
+def print_episodes(demos, chosen) -> None:
+    from dgail.data.curate import first_success_steps
+
+    first = first_success_steps(demos)
+    table = Table(title=f"{len(chosen)} of {demos.n_episodes} episodes")
+    for col in ("episode", "seed", "success (last step)", "first success step"):
+        table.add_column(col, justify="right")
+    for i in chosen:
+        table.add_row(str(i), str(demos.seeds[i]), "yes" if demos.is_success[i, -1] > 0.5 else
+                      "no", str(first[i]) if first[i] > 0 else "never")
     console.print(table)
 
 
@@ -178,14 +204,19 @@ def demos_validate(path: Path = typer.Argument(..., help="An .h5 file or a LeRob
 @user_errors
 def demos_export(
     path: Path = typer.Argument(..., help="Demonstrations: an .h5 file or a LeRobot directory."),
-    to: str = typer.Option("lerobot", "--to", help="Target format: lerobot or hdf5."),
-    out: Path = typer.Argument(..., help="Output: a LeRobot dataset directory or an .h5 file."),
+    to: str = typer.Option("lerobot", "--to", help="Target format: lerobot, hdf5 or minari."),
+    out: Path = typer.Argument(..., help="Output: a LeRobot or Minari dataset directory, or an "
+                                         ".h5 file."),
     repo_id: Optional[str] = typer.Option(None, "--repo-id", help="LeRobot repo id (local only)."),
+    dataset_id: Optional[str] = typer.Option(
+        None, "--dataset-id", help="--to minari: the dataset id (default: OUT's name, with -v0 "
+                                   "added unless it ends in -v<k>)."),
     workers: int = typer.Option(2, help="--to hdf5: processes re-rendering camera frames."),
     force: bool = typer.Option(False, help="Replace an existing output."),
 ):
-    """Export demonstrations: to LeRobot through the official `lerobot` package, or to HDF5
-    (camera frames re-rendered from each episode's seed and actions, lossless)."""
+    """Export demonstrations: to LeRobot through the official `lerobot` package, to a Minari
+    dataset through the `minari` package, or to HDF5 (camera frames re-rendered from each
+    episode's seed and actions, lossless)."""
     from dgail.errors import DgailError
 
     if to == "lerobot":
@@ -199,5 +230,103 @@ def demos_export(
         with console.status(f"writing {out}"):
             export_hdf5(path, out, force=force, workers=workers)
         print_info(out)
+    elif to == "minari":
+        from dgail.data.minari import export_minari
+
+        with console.status(f"writing {out}"):
+            export_minari(path, out, dataset_id=dataset_id, force=force)
+        console.print(f"wrote Minari dataset {out} (minari.MinariDataset('{out}/data'))")
+        print_info(out)
     else:
-        raise DgailError(f"--to must be 'lerobot' or 'hdf5', not {to!r}")
+        raise DgailError(f"--to must be 'lerobot', 'hdf5' or 'minari', not {to!r}")
+
+
+@demos_app.command("merge")
+@user_errors
+def demos_merge(
+    paths: list[Path] = typer.Argument(..., help="Datasets of one task, merged in this order."),
+    out: Path = typer.Option(..., "--out", help="The merged .h5 file."),
+    drop_images: bool = typer.Option(False, "--drop-images",
+                                     help="Keep the states only when the camera sets differ."),
+    force: bool = typer.Option(False, help="Overwrite an existing output."),
+):
+    """Merge datasets of the same task into a new file (each episode keeps its source file and
+    index; the success rate is recomputed)."""
+    from dgail.data.curate import merge_demos
+
+    with console.status(f"writing {out}"):
+        merge_demos(paths, out, drop_images=drop_images, force=force)
+    print_info(out)
+
+
+@demos_app.command("filter")
+@user_errors
+def demos_filter(
+    path: Path = typer.Argument(..., help="The dataset to filter (never modified)."),
+    out: Path = typer.Option(..., "--out", help="The filtered .h5 file."),
+    success_only: bool = typer.Option(False, "--success-only",
+                                      help="Keep episodes successful at their last step."),
+    episodes: Optional[str] = typer.Option(None, "--episodes",
+                                           help="Keep these, in this order: e.g. 0:100,250."),
+    max_steps: Optional[int] = typer.Option(
+        None, "--max-steps-to-success", help="Keep episodes first successful by this step."),
+    seeds: Optional[str] = typer.Option(None, "--seeds",
+                                        help="Keep episodes reset with these seeds (a,b,...)."),
+    force: bool = typer.Option(False, help="Overwrite an existing output."),
+):
+    """Keep the episodes that pass every given filter, in a new file; selecting nothing is an
+    error."""
+    from dgail.data.curate import filter_demos
+    from dgail.errors import DgailError
+
+    seed_list = None
+    if seeds is not None:
+        try:
+            seed_list = [int(s) for s in seeds.split(",") if s.strip()]
+        except ValueError:
+            raise DgailError(f"--seeds: expected integers separated by commas, not "
+                             f"{seeds!r}") from None
+    with console.status(f"writing {out}"):
+        filter_demos(path, out, success_only, episodes, max_steps, seed_list, force=force)
+    print_info(out)
+
+
+@demos_app.command("split")
+@user_errors
+def demos_split(
+    path: Path = typer.Argument(..., help="The dataset to split (never modified)."),
+    val: float = typer.Option(0.1, "--val", help="Share of episodes for validation."),
+    seed: int = typer.Option(0, help="Selects the validation episodes."),
+    out_dir: Path = typer.Option(..., "--out-dir",
+                                 help="Gets <name>-train.h5 and <name>-val.h5."),
+    force: bool = typer.Option(False, help="Overwrite existing outputs."),
+):
+    """A disjoint train / validation split (the same for the same --seed); train with
+    `dgail train --demos TRAIN --val-demos VAL` to see over-fitting in metrics.csv."""
+    from dgail.data.curate import split_demos
+
+    with console.status(f"writing {out_dir}"):
+        train, held = split_demos(path, out_dir, val=val, seed=seed, force=force)
+    for written in (train, held):
+        print_info(written)
+
+
+@demos_app.command("view")
+@user_errors
+def demos_view(
+    path: Path = typer.Argument(..., help="A dataset (any format dgail reads)."),
+    episode: int = typer.Option(0, "--episode", help="Which episode (0-based)."),
+    video: Path = typer.Option(..., "--video", help="The MP4 to write."),
+    size: int = typer.Option(480, help="Frame height and width."),
+    camera: str = typer.Option("default", help="'default' (the env's viewer) or a model camera."),
+    force: bool = typer.Option(False, help="Overwrite an existing video."),
+):
+    """Render a recorded episode to MP4 by replaying its seed and actions (needs EGL, README)."""
+    from dgail.errors import DgailError
+    from dgail.render import demo_video
+
+    if video.exists() and not force:
+        raise DgailError(f"{video}: exists; pass --force to overwrite it")
+    with console.status(f"rendering episode {episode} of {path}"):
+        demo_video(path, episode, video, size=size, camera=camera)
+    console.print(f"wrote {video}")

@@ -133,6 +133,24 @@ def render_episodes(task: str, seeds: np.ndarray, actions: np.ndarray,
     return {c: np.stack([e[c] for e in per_episode]) for c in cameras}
 
 
+def demo_video(demos_path: str | Path, episode: int, out: str | Path, size: int = 480,
+               camera: str = DEFAULT_CAMERA) -> Path:
+    """An MP4 of recorded episode `episode` of a dataset (any format dgail reads), rendered by
+    replaying its reset seed and actions (checked against its recorded observations)."""
+    from dgail.data import load_demos
+
+    demos = load_demos(demos_path)
+    if not 0 <= episode < demos.n_episodes:
+        raise DgailError(f"{demos_path}: no episode {episode} (it holds {demos.n_episodes})")
+    if demos.seeds[episode] < 0:
+        raise DgailError(f"{demos_path}: episode {episode} has no reset seed to replay it from")
+    frames = render_episodes(demos.task, demos.seeds[episode:episode + 1],
+                             demos.actions[episode:episode + 1],
+                             demos.observations[episode:episode + 1], cameras=[camera],
+                             size=(size, size))[camera][0]
+    return write_mp4(out, frames)
+
+
 def write_mp4(path: str | Path, frames: np.ndarray, fps: int = FPS) -> Path:
     """H.264 MP4 of (T, H, W, 3) uint8 frames (odd sizes are padded by one pixel: yuv420p)."""
     import av

@@ -11,5 +11,5 @@ fi
 # torch first and pinned: 2.13.0 is the CPU build on this project's machines; an unpinned torch
 # would pull several GB of CUDA wheels.
 .venv/bin/python -m pip install -q "torch==2.13.0" 2>&1 | grep -v "^WARNING: Location" || true
-.venv/bin/python -m pip install -q -e ".[test,sweep]" 2>&1 | grep -v "^WARNING: Location" || true
+.venv/bin/python -m pip install -q -e ".[test,sweep,minari]" 2>&1 | grep -v "^WARNING: Location" || true
 .venv/bin/python -c "import dgail, torch, mujoco, gymnasium_robotics; print('dgail', dgail.__version__, '| torch', torch.__version__, '| mujoco', mujoco.__version__)"

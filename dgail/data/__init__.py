@@ -1,4 +1,5 @@
-"""Demonstration datasets: HDF5 (native) and LeRobot directories, read through one function."""
+"""Demonstration datasets: HDF5 (native), LeRobot and Minari directories, read through one
+function."""
 
 from __future__ import annotations
 
@@ -14,8 +15,13 @@ def is_lerobot_dir(path: Path) -> bool:
 
 def load_demos(path: str | Path, task: str | None = None,
                max_episodes: int | None = None) -> Demos:
-    """An .h5 file or a LeRobot dataset directory, checked (and against `task` if given); with
-    `max_episodes` only the first that many episodes (all if it holds fewer)."""
+    """An .h5 file, a LeRobot dataset directory or a local Minari dataset (`minari:DIR` or its
+    directory), checked (and against `task` if given); with `max_episodes` only the first that
+    many episodes (all if it holds fewer)."""
+    from dgail.data.minari import is_minari, read_minari
+
+    if is_minari(path):
+        return read_minari(path, task, max_episodes)
     path = Path(path)
     if is_lerobot_dir(path):
         from dgail.data.lerobot import read_lerobot
@@ -29,10 +35,11 @@ def load_demos(path: str | Path, task: str | None = None,
 def count_episodes(path: str | Path) -> int:
     """Episodes an .h5 file or a LeRobot dataset directory holds (an .h5 file's without reading
     its data; a LeRobot dataset is read)."""
-    path = Path(path)
-    if path.is_dir():
+    from dgail.data.minari import is_minari
+
+    if is_minari(path) or Path(path).is_dir():
         return load_demos(path).n_episodes
-    return count_demos(path)
+    return count_demos(Path(path))
 
 
 def load_frames(path: str | Path, episode: int, camera: str):

@@ -110,10 +110,13 @@ def episode_stats(is_success: np.ndarray) -> tuple[int, int]:
 
 
 def write_demos(path: str | Path, episodes: dict[str, np.ndarray], file_attrs: dict[str, Any],
-                images: dict[str, Any] | None = None) -> Path:
-    """Write a complete file atomically (temp file + rename). `episodes` holds rollout arrays
-    (observation, achieved_goal, desired_goal, action, env_reward, is_success, seed); `images`
-    maps a camera to its frames, indexable by episode: images[camera][i] is (T+1, H, W, 3)."""
+                images: dict[str, Any] | None = None,
+                episode_attrs: list[dict[str, Any]] | None = None) -> Path:
+    """Write a complete file atomically (temp file + rename; an interrupted write leaves nothing
+    at `path`). `episodes` holds rollout arrays (observation, achieved_goal, desired_goal,
+    action, env_reward, is_success, seed); `images` maps a camera to its frames, indexable by
+    episode: images[camera][i] is (T+1, H, W, 3); `episode_attrs[i]`, extra attributes of
+    episode i (e.g. its provenance)."""
     import h5py
 
     path = Path(path)
@@ -128,6 +131,16 @@ def write_demos(path: str | Path, episodes: dict[str, np.ndarray], file_attrs: d
         attrs["cameras"] = {c: list(np.asarray(frames[0]).shape[1:3]) for c, frames in
                             images.items()}
     tmp = path.with_name(path.name + ".tmp")
+    try:
+        _write(tmp, h5py, attrs, episodes, images, episode_attrs, n, horizon)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    os.replace(tmp, path)
+    return path
+
+
+def _write(tmp, h5py, attrs, episodes, images, episode_attrs, n, horizon) -> None:
     with h5py.File(tmp, "w") as f:
         for key, value in attrs.items():
             f.attrs[key] = json.dumps(value) if isinstance(value, (dict, list)) else value
@@ -142,13 +155,13 @@ def write_demos(path: str | Path, episodes: dict[str, np.ndarray], file_attrs: d
             group.attrs["success"] = success
             group.attrs["first_success_step"] = first
             group.attrs["num_samples"] = horizon
+            for key, value in (episode_attrs[i] if episode_attrs else {}).items():
+                group.attrs[key] = value
             for camera, frames in images.items():
                 value = np.asarray(frames[i], np.uint8)
                 group.create_dataset(f"images/{camera}", data=value,
                                      chunks=(1, *value.shape[1:]), compression="gzip",
                                      compression_opts=4)
-    os.replace(tmp, path)
-    return path
 
 
 def _attrs(obj) -> dict[str, Any]:
