@@ -23,6 +23,7 @@ import os
 import re
 import shutil
 import tempfile
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -116,7 +117,7 @@ def read_minari(path: str | Path, task: str | None = None, max_episodes: int | N
         "env_kwargs": {}, "episodes": n, "steps": n * horizon,
         "success_rate": float(success.mean()),
         "expert": {"name": "minari", "dataset_id": dataset.spec.dataset_id,
-                   "algorithm": dataset.spec.algorithm_name},
+                   "algorithm": dataset.storage.metadata.get("algorithm_name")},
         "source": str(where),
     }
     demos = Demos(path=where, attrs=attrs, eef_pos=stacked["observations"][..., :3].copy(),
@@ -195,9 +196,10 @@ def export_minari(source: str | Path, out: str | Path, dataset_id: str | None = 
         out.parent.mkdir(parents=True, exist_ok=True)
         expert = demos.attrs.get("expert")
         with tempfile.TemporaryDirectory(dir=out.parent, prefix=f".{out.name}.") as tmp, \
-                _datasets_root(Path(tmp)):
+                _datasets_root(Path(tmp)), warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # minari's notes on unset metadata
             minari.create_dataset_from_buffers(
-                dataset_id, buffers, env=env,
+                dataset_id, buffers, env=env, author="dgail", eval_env=env.spec,
                 algorithm_name=(expert.get("name") if isinstance(expert, dict) else str(expert)),
                 description=f"dgail demonstrations of {demos.task} from {source}")
             built = Path(tmp) / dataset_id
