@@ -108,6 +108,10 @@ def train(
     test_episodes: Optional[int] = _opt("Evaluation episodes per epoch (100).", "--test-episodes"),
     snapshot_every: Optional[int] = _opt("Keep every N-th epoch's policy as "
                                          "checkpoints/epoch-<row> (0: none).", "--snapshot-every"),
+    val_demos: Optional[Path] = _opt("Held-out demonstrations (e.g. from `dgail demos split`): "
+                                     "each epoch the policy's action error and D's output on "
+                                     "them and on training demos (val/* in metrics.csv).",
+                                     "--val-demos"),
     buffer_episodes: Optional[int] = _opt("Replay capacity in episodes (10000).",
                                           "--buffer-episodes"),
     workers: Optional[int] = _opt("Processes stepping the envs (2)."),
@@ -132,7 +136,7 @@ def train(
         if demos is None and saved_demos:
             demos = Path(saved_demos)
     else:
-        options = {k: v for k, v in ctx.params.items()
+        options = {k: str(v) if isinstance(v, Path) else v for k, v in ctx.params.items()
                    if k not in ("method", "demos", "env", "out", "run_dir", "resume", "preset")}
         spec = get_method(method)
         if spec.needs_demos and demos is None:

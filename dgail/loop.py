@@ -75,6 +75,10 @@ class LoopConfig:
     """Also keep the policy of every N-th epoch (checkpoints/epoch-<row>.safetensors, named by
     its metrics row; 0: none) to pick from later on validation tasks."""
     device: str = "cpu"
+    val_demos: str | None = None
+    """Held-out demonstrations (any dataset `load_demos` reads): each epoch the policy's action
+    error on them and, with a discriminator, D's output on them, beside the same figures on as
+    many training demonstrations (`val/*` in metrics.csv: over-fitting shows as their gap)."""
     preset: str | None = None
     """The `dgail train --preset` the config was built from (None: the method's defaults); for
     the record: the fields themselves hold every value."""
@@ -88,6 +92,14 @@ class LoopConfig:
                 raise DgailError(f"{name} must be >= {low}, not {getattr(self, name)}")
         if not 0.0 <= self.ewma_beta < 1.0:
             raise DgailError(f"ewma_beta must be in [0, 1), not {self.ewma_beta}")
+
+
+def _steps(obs: np.ndarray, goal: np.ndarray, action: np.ndarray, limit: int):
+    """The first `limit` (observation, goal, action) steps of episode-major arrays."""
+    n, horizon = action.shape[:2]
+    flat = (obs[:, :horizon].reshape(n * horizon, -1), goal[:, :horizon].reshape(n * horizon, -1),
+            action.reshape(n * horizon, -1))
+    return tuple(np.ascontiguousarray(a[:limit], dtype=np.float32) for a in flat)
 
 
 class NonFiniteLoss(DgailError):
@@ -130,6 +142,12 @@ class Trainer:
         self.best_success = -1.0
         self._new_episodes: list[dict[str, np.ndarray]] = []
         self.venv: VecEnv | None = None
+        if loop.val_demos is not None:  # read and checked before anything is trained
+            from dgail.data import load_demos
+
+            held = load_demos(loop.val_demos, loop.task)
+            self._val_rows = _steps(held.observations, held.desired_goals, held.actions,
+                                    self.VAL_ROWS)
 
     # ---------------------------------------------------------------- for subclasses
     def make_agent(self) -> Agent:
@@ -202,6 +220,37 @@ class Trainer:
                "eval/steps_to_success": stats["mean_steps_to_success"]}
         if self.demo_success_rate is not None:
             out["demo/success_rate"] = self.demo_success_rate
+        if self.loop.val_demos is not None:
+            out.update(self.validation_metrics())
+        return out
+
+    VAL_ROWS = 10_000
+    """At most this many held-out (and as many training) demonstration steps per check."""
+
+    def validation_metrics(self) -> dict[str, float]:
+        """See LoopConfig.val_demos. `val/bc_mse`: mean ||mu(s) - a||^2 of the deterministic
+        policy on the held-out demonstrations' steps, `val/bc_mse_train` on as many steps of
+        the training demonstrations; `val/d_demo(_train)`: D's mean output on those expert
+        pairs (methods with a discriminator)."""
+        if not hasattr(self, "_train_rows"):
+            train = getattr(self, "demo_buffer", None)
+            self._train_rows = None if train is None else _steps(
+                train.data["observation"], train.data["desired_goal"], train.data["action"],
+                len(self._val_rows[0]))
+        out = {}
+        policy = self.agent.policy()
+        disc = getattr(self, "disc", None)
+        for suffix, rows in (("", self._val_rows), ("_train", self._train_rows)):
+            if rows is None:
+                continue
+            obs, goal, action = rows
+            error = np.square(np.asarray(policy(obs, goal)) - action).sum(-1)
+            out[f"val/bc_mse{suffix}"] = float(error.mean())
+            if disc is not None:
+                with torch.no_grad():
+                    x = self.agent.preprocess(obs, goal)
+                    a = torch.as_tensor(action, device=x.device)
+                    out[f"val/d_demo{suffix}"] = float(torch.sigmoid(disc.logits(x, a)).mean())
         return out
 
     # ---------------------------------------------------------------- the loop

@@ -53,7 +53,7 @@ LOOP_OPTIONS = {
     "epochs": "loop.epochs", "seed": "loop.seed", "n_envs": "loop.n_envs",
     "cycles": "loop.cycles_per_epoch", "test_episodes": "loop.test_episodes",
     "buffer_episodes": "loop.buffer_episodes", "workers": "loop.workers",
-    "snapshot_every": "loop.snapshot_every",
+    "snapshot_every": "loop.snapshot_every", "val_demos": "loop.val_demos",
 }
 DDPG_OPTIONS = {"polyak": "loop.ddpg.polyak", "matmul_dtype": "loop.ddpg.matmul_dtype",
                 "compile_updates": "loop.ddpg.compile_updates",
@@ -354,6 +354,8 @@ def train(method: str, config, demos: str | Path | None = None, out: str | Path 
             from dgail.runs import RunDir
             num = RunDir.open(resume).config().get("num_demos")
         demo_data = load_demos(demos, task=config.loop.task, max_episodes=num)
+    if config.loop.val_demos is not None:  # checked before a run directory is made
+        load_demos(config.loop.val_demos, task=config.loop.task, max_episodes=1)
 
     def make(cfg, run):
         return spec.make_trainer(spec.finalize(cfg), run, demo_data)

@@ -167,3 +167,33 @@ def test_view_renders_a_recorded_episode(tmp_path, demo_file, cli):
     frames = read_video(out)
     assert frames.shape[0] == load_demos(demo_file).actions.shape[1] + 1
     assert np.abs(frames[-1].astype(int) - frames[0].astype(int)).mean() > 0.5  # the arm moved
+
+
+def test_train_reports_the_policy_and_d_on_held_out_demonstrations(tmp_path, demo_file,
+                                                                  second_file, cli):
+    split = tmp_path / "split"
+    merged = tmp_path / "merged.h5"
+    assert cli("demos", "merge", demo_file, second_file, "--out", merged).exit_code == 0
+    assert cli("demos", "split", merged, "--val", "0.3", "--out-dir", split).exit_code == 0
+    run = tmp_path / "run"
+    result = cli("train", "--demos", split / "merged-train.h5", "--val-demos",
+                 split / "merged-val.h5", "--epochs", "2", "--cycles", "1", "--n-envs", "2",
+                 "--test-episodes", "2", "--updates", "20", "--batch-size", "32", "--workers",
+                 "0", "--pretrain-steps", "200", "--run-dir", run)
+    assert result.exit_code == 0, result.output
+    import csv
+
+    rows = list(csv.DictReader((run / "metrics.csv").open()))
+    assert len(rows) == 2
+    for row in rows:
+        for key in ("val/bc_mse", "val/bc_mse_train", "val/d_demo", "val/d_demo_train"):
+            assert np.isfinite(float(row[key])), key
+        assert 0 <= float(row["val/d_demo"]) <= 1
+    # behaviour cloning fits the training demonstrations better than the held-out ones
+    assert float(rows[-1]["val/bc_mse_train"]) < float(rows[-1]["val/bc_mse"])
+    assert json.loads((run / "config.json").read_text())["loop"]["val_demos"] == str(
+        split / "merged-val.h5")
+    result = cli("train", "--demos", demo_file, "--val-demos", tmp_path / "missing.h5",
+                 "--epochs", "1", "--workers", "0", "--run-dir", tmp_path / "bad")
+    assert result.exit_code == 2 and "missing.h5" in result.output
+    assert not (tmp_path / "bad").exists()
