@@ -197,3 +197,22 @@ def test_train_reports_the_policy_and_d_on_held_out_demonstrations(tmp_path, dem
                  "--epochs", "1", "--workers", "0", "--run-dir", tmp_path / "bad")
     assert result.exit_code == 2 and "missing.h5" in result.output
     assert not (tmp_path / "bad").exists()
+
+
+def test_curation_reads_lerobot_inputs_too(tmp_path, cli):
+    """A LeRobot directory written by lerobot 0.4.4 (tests/data/push_lerobot) merged with itself
+    and filtered: the arrays are the directory's."""
+    from pathlib import Path
+
+    source = Path(__file__).parent / "data" / "push_lerobot"
+    ours = load_demos(source)
+    out = tmp_path / "twice.h5"
+    result = cli("demos", "merge", source, source, "--out", out)
+    assert result.exit_code == 0, result.output
+    merged = load_demos(out)
+    np.testing.assert_array_equal(merged.observations,
+                                  np.concatenate([ours.observations, ours.observations]))
+    assert provenance(out)[0][ours.n_episodes] == (str(source), 0)
+    out = tmp_path / "last.h5"
+    assert cli("demos", "filter", source, "--out", out, "--episodes", "-1").exit_code == 0
+    np.testing.assert_array_equal(load_demos(out).actions, ours.actions[-1:])
