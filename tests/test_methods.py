@@ -31,25 +31,24 @@ def flags(method):
 
 
 @pytest.mark.parametrize("method", METHOD_NAMES)
-def test_each_method_runs_two_epochs_through_the_cli_and_evaluates(method, tmp_path, demo_file,
-                                                                   cli):
+def test_each_method_runs_an_epoch_through_the_cli_and_evaluates(method, tmp_path, demo_file,
+                                                                 cli):
+    """One epoch, then eval and export (resumes are compared with straight runs in
+    test_trainer_promises.py, test_few_demos.py and test_expert_train.py)."""
     run = tmp_path / method
     demo_args = ["--demos", demo_file] if get_method(method).needs_demos else ["--env", "push"]
     result = cli("train", "--method", method, *demo_args, "--epochs", "1", *flags(method),
                  "--run-dir", run)
     assert result.exit_code == 0, result.output
-    result = cli("train", "--resume", run, "--epochs", "2")
-    assert result.exit_code == 0, result.output
     metrics = rows(run)
-    assert [r["epoch"] for r in metrics] == ["0", "1"]
+    assert [r["epoch"] for r in metrics] == ["0"]
     for key in ("episodes", "env_steps", "eval/success_rate", "eval/success_ewma",
                 "time/wall_s"):
         assert key in metrics[0]
     if method == "bc":  # learns from the demonstrations alone: the env only evaluates
-        assert metrics[1]["episodes"] == metrics[0]["episodes"] == "0"
-        assert float(metrics[1]["train/loss/bc"]) > 0
+        assert metrics[0]["episodes"] == "0" and float(metrics[0]["train/loss/bc"]) > 0
     else:
-        assert int(metrics[1]["episodes"]) == 2 * int(metrics[0]["episodes"]) > 0
+        assert int(metrics[0]["episodes"]) > 0
     assert RunDir.open(run).config()["method"] == method
     for which in ([], ["--checkpoint", "last"]):  # every method's last checkpoint has an actor
         result = cli("eval", run, *which, "--episodes", "2", "--workers", "0")

@@ -100,9 +100,10 @@ def test_every_method_has_the_preset_and_the_same_episodes_per_epoch():
         assert config.loop.preset == "paper"
         if method == "sgail":
             per_epoch = config.loop.n_envs * config.n_steps // 50 * config.loop.cycles_per_epoch
-        elif method == "bc":
-            per_epoch = K * 100  # no env interaction, but the same actor steps per epoch
+        elif method == "bc":  # no env interaction, but the off-policy methods' actor steps
             assert config.updates_per_cycle * config.loop.cycles_per_epoch == 2000
+            assert config.batch_size == K * 256
+            continue
         else:
             per_epoch = config.loop.n_envs * config.loop.cycles_per_epoch * getattr(
                 config, "rollouts_per_cycle", 1)
