@@ -92,6 +92,52 @@ def test_a_lerobot_written_directory_reads_without_lerobot(cli):
         load_demos(FIXTURE, task="pick-and-place")
 
 
+def parquet_episodes(root):
+    """The frames of a LeRobot directory read with pyarrow alone (independently of dgail's
+    reader), as {column: (episodes, T, dim)} in (episode_index, frame_index) order, column names
+    as docs/datasets.md documents them."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.concat_tables([pq.read_table(p) for p in sorted((root / "data").glob("**/*.parquet"))])
+    table = table.sort_by([("episode_index", "ascending"), ("frame_index", "ascending")])
+    n = len(set(table.column("episode_index").to_pylist()))
+    out = {}
+    for name in table.column_names:
+        column = np.array(table.column(name).to_pylist())
+        out[name] = column.reshape(n, len(column) // n, -1)
+    return out
+
+
+def test_the_reader_gives_the_documented_columns_of_the_parquet_files():
+    """load_demos(DIR) against the parquet columns read directly: a reader that mixed up two
+    features (say the achieved and the desired goal) would not survive this."""
+    demos = load_demos(FIXTURE, task="push")
+    cols = parquet_episodes(FIXTURE)
+    horizon = cols["action"].shape[1]
+    assert demos.actions.shape == (3, horizon, 4) and horizon == 50
+    pairs = {"observations": ("observation.state", "next.observation.state"),
+             "achieved_goals": ("observation.achieved_goal", "next.observation.achieved_goal"),
+             "eef_pos": ("observation.eef_pos", "next.observation.eef_pos")}
+    for attr, (now, after) in pairs.items():
+        value = getattr(demos, attr)
+        np.testing.assert_array_equal(value[:, :horizon], cols[now], err_msg=attr)
+        np.testing.assert_array_equal(value[:, 1:], cols[after], err_msg=attr)
+    np.testing.assert_array_equal(demos.desired_goals[:, :horizon], cols["observation.goal"])
+    np.testing.assert_array_equal(demos.actions, cols["action"])
+    np.testing.assert_array_equal(demos.rewards, cols["next.reward"][..., 0])
+    np.testing.assert_array_equal(demos.is_success, cols["next.success"][..., 0])
+    np.testing.assert_array_equal(demos.seeds, cols["episode_seed"][:, 0, 0])
+    # and what the columns mean in Fetch push: the achieved goal is the block's position
+    # (observation 3:6), the desired goal is fixed within an episode and is not the block
+    np.testing.assert_array_equal(demos.achieved_goals, demos.observations[..., 3:6])
+    assert np.all(demos.desired_goals == demos.desired_goals[:, :1])
+    assert not np.allclose(demos.achieved_goals, demos.desired_goals)
+    reward = -(np.linalg.norm(demos.achieved_goals[:, 1:] - demos.desired_goals[:, 1:],
+                              axis=-1) > 0.05).astype(np.float32)
+    np.testing.assert_array_equal(demos.rewards, reward)  # Fetch's sparse reward, recomputed
+
+
 @pytest.mark.skipif(HAVE_LEROBOT, reason="checks the message shown when lerobot is missing")
 def test_export_without_lerobot_says_how_to_install(h5, tmp_path, cli):
     result = cli("demos", "export", h5, "--to", "lerobot", tmp_path / "x")
