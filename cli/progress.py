@@ -99,3 +99,8 @@ def print_run_summary(console: Console, run, rows: list[dict]) -> None:
     last = rows[-1] if rows else {}
     console.print(f"run directory: {run.path}  (epochs {len(rows)}, last success "
                   f"{last.get('eval/success_rate', 'n/a')})")
+    stopped = run.config().get("stopped")
+    if stopped:
+        console.print(f"stopped after epoch {stopped['epoch']} of {stopped['of_epochs']}: "
+                      f"{stopped['reason']}; `dgail train --resume {run.path} --epochs N` "
+                      f"trains on to N")

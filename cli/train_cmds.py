@@ -108,6 +108,10 @@ def train(
     test_episodes: Optional[int] = _opt("Evaluation episodes per epoch (100).", "--test-episodes"),
     snapshot_every: Optional[int] = _opt("Keep every N-th epoch's policy as "
                                          "checkpoints/epoch-<row> (0: none).", "--snapshot-every"),
+    until_success: Optional[float] = _opt(
+        "Stop once the monitor's success EWMA is >= this for --patience epochs in a row (0: "
+        "off). Default for `dgail train` without --epochs or --preset: 0.95.", "--until-success"),
+    patience: Optional[int] = _opt("Epochs in a row for --until-success (3)."),
     val_demos: Optional[Path] = _opt("Held-out demonstrations (e.g. from `dgail demos split`): "
                                      "each epoch the policy's action error and D's output on "
                                      "them and on training demos (val/* in metrics.csv).",
@@ -128,7 +132,7 @@ def train(
     """Learn a task: DGAIL from demonstrations (never the env's reward) or a baseline."""
     from dgail.data import count_episodes, load_demos
     from dgail.methods import FEW_DEMOS, build_config, few_demo_defaults, get_method
-    from dgail.methods import preset_settings, resume_plan
+    from dgail.methods import early_stop, preset_settings, resume_plan
     from dgail.methods import train as train_method
 
     if resume is not None:  # the run's own config; only --epochs (a new total) applies
@@ -139,6 +143,14 @@ def train(
         options = {k: str(v) if isinstance(v, Path) else v for k, v in ctx.params.items()
                    if k not in ("method", "demos", "env", "out", "run_dir", "resume", "preset")}
         spec = get_method(method)
+        given = options.pop("until_success", None)
+        until = early_stop(method, preset, epochs, given)
+        if given is None and until is not None:  # the default
+            console.print(f"stops early once the monitor's success EWMA is >= {until:g} for "
+                          f"{patience or 3} epochs in a row (--until-success 0: off; "
+                          f"docs/methods.md)")
+        if until is not None:
+            options["until_success"] = until
         if spec.needs_demos and demos is None:
             wanted = num_demos
             if wanted is None and preset is not None:

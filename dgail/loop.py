@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Protocol
 
@@ -27,7 +27,7 @@ from dgail.nets import flush_denormals
 from dgail.offpolicy import DDPG, DDPGConfig
 from dgail.replay import EpisodeReplay, demo_replay
 from dgail.symmetry import draw_angles, rotate_transitions
-from dgail.runs import RunDir, fork_run, new_run_dir, restore_rng, rng_state
+from dgail.runs import RunDir, fork_run, new_run_dir, restore_rng, rng_state, write_json
 
 
 class Agent(Protocol):
@@ -75,6 +75,11 @@ class LoopConfig:
     """Also keep the policy of every N-th epoch (checkpoints/epoch-<row>.safetensors, named by
     its metrics row; 0: none) to pick from later on validation tasks."""
     device: str = "cpu"
+    until_success: float | None = None
+    """Stop early once the monitor's success EWMA (eq. 17) has been >= this for `patience`
+    epochs in a row (None: run all `epochs`). The reason is printed and kept in config.json
+    under 'stopped'."""
+    patience: int = 3
     val_demos: str | None = None
     """Held-out demonstrations (any dataset `load_demos` reads): each epoch the policy's action
     error on them and, with a discriminator, D's output on them, beside the same figures on as
@@ -86,12 +91,15 @@ class LoopConfig:
 
     def __post_init__(self):
         at_least = {"epochs": 1, "cycles_per_epoch": 1, "n_envs": 1, "test_episodes": 1,
-                    "buffer_episodes": 1, "workers": 0, "seed": 0, "snapshot_every": 0}
+                    "buffer_episodes": 1, "workers": 0, "seed": 0, "snapshot_every": 0,
+                    "patience": 1}
         for name, low in at_least.items():
             if getattr(self, name) < low:
                 raise DgailError(f"{name} must be >= {low}, not {getattr(self, name)}")
         if not 0.0 <= self.ewma_beta < 1.0:
             raise DgailError(f"ewma_beta must be in [0, 1), not {self.ewma_beta}")
+        if self.until_success is not None and not 0.0 < self.until_success <= 1.0:
+            raise DgailError(f"until_success must be in (0, 1], not {self.until_success}")
 
 
 def _steps(obs: np.ndarray, goal: np.ndarray, action: np.ndarray, limit: int):
@@ -258,6 +266,10 @@ class Trainer:
         loop = self.loop
         self.run.truncate_metrics(self.epoch)
         self.run.tensorboard(purge_step=self.epoch)
+        doc = self.run.config()
+        if "stopped" in doc and self.epoch < loop.epochs:  # trained on past an early stop
+            del doc["stopped"]
+            write_json(self.run.config_path, doc)
         self.venv = None
         try:
             pre_metrics: dict[str, float] = {}
@@ -301,11 +313,35 @@ class Trainer:
                 self.epoch += 1
                 self._persist(success)
                 callbacks.on_epoch(row)
+                if self._reached_target():
+                    break
         finally:
             if self.venv is not None:
                 self.venv.close()
             self.run.close()
         return self.run.metrics()
+
+    def _reached_target(self) -> bool:
+        """LoopConfig.until_success: the EWMA at or above it for `patience` epochs in a row
+        (counted from metrics.csv, so a resumed run counts its earlier epochs); records why the
+        run stopped in config.json."""
+        target, patience = self.loop.until_success, self.loop.patience
+        if target is None:
+            return False
+        streak = 0
+        for row in reversed(self.run.metrics()):
+            if float(row["eval/success_ewma"]) < target:
+                break
+            streak += 1
+        if streak < patience:
+            return False
+        doc = self.run.config()
+        doc["stopped"] = {
+            "epoch": self.epoch - 1, "epochs_run": self.epoch, "of_epochs": self.loop.epochs,
+            "reason": f"monitor success EWMA >= {target:g} for {patience} epochs in a row "
+                      f"(--until-success {target:g} --patience {patience})"}
+        write_json(self.run.config_path, doc)
+        return True
 
     def _clipped_inputs(self) -> dict[str, float]:
         """Share of this epoch's exploration states whose observation or goal the input
@@ -384,11 +420,13 @@ def _concat(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
 
 def resumed_config(resume: str | Path, config_cls, epochs: int | None = None):
     """The saved config of run `resume` as `config_cls`, with `epochs` (if given) as its new
-    total: what `--resume` continues (nothing else of a run's config changes; see `fork`)."""
-    from dataclasses import replace
-
+    total and then no early stop (`until_success`): what `--resume` continues (nothing else of
+    a run's config changes; see `fork`). Without `epochs` a run continues to its own length,
+    with its own early stop."""
     saved = from_dict(config_cls, RunDir.open(resume).config())
-    return saved if epochs is None else replace(saved, loop=replace(saved.loop, epochs=epochs))
+    if epochs is None:
+        return saved
+    return replace(saved, loop=replace(saved.loop, epochs=epochs, until_success=None))
 
 
 def launch(make_trainer: Callable[[Any, RunDir], Trainer], config, method: str,
@@ -401,7 +439,9 @@ def launch(make_trainer: Callable[[Any, RunDir], Trainer], config, method: str,
     if resume is not None:
         run = RunDir.open(resume)
         saved = resumed_config(resume, type(config))
+        until = config.loop.until_success  # resumed_config dropped it where --epochs was given
         config = resumed_config(resume, type(config), max(config.loop.epochs, saved.loop.epochs))
+        config = replace(config, loop=replace(config.loop, until_success=until))
         trainer = make_trainer(config, run)
         if run.last_ckpt.exists():
             trainer.resume()

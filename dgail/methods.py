@@ -19,6 +19,23 @@ def demo_cache_dir() -> Path:
     return Path(root) / "demos"
 
 
+DEFAULT_UNTIL_SUCCESS = 0.95
+"""`dgail train` (dgail) without --epochs or --preset stops once the monitor's success EWMA has
+been >= this for LoopConfig.patience (3) epochs in a row."""
+
+
+
+def early_stop(method: str, preset: str | None, epochs: int | None,
+               until_success: float | None) -> float | None:
+    """LoopConfig.until_success of a new run: as given (0: off), else DEFAULT_UNTIL_SUCCESS for
+    dgail when neither --epochs nor --preset asks for a fixed length, else off."""
+    if until_success is not None:
+        return until_success or None
+    if method == "dgail" and preset is None and epochs is None:
+        return DEFAULT_UNTIL_SUCCESS
+    return None
+
+
 DEFAULT_NUM_DEMOS = 10_000
 """Episodes `dgail train` records from the builtin expert when no --demos is given."""
 
@@ -54,6 +71,7 @@ LOOP_OPTIONS = {
     "cycles": "loop.cycles_per_epoch", "test_episodes": "loop.test_episodes",
     "buffer_episodes": "loop.buffer_episodes", "workers": "loop.workers",
     "snapshot_every": "loop.snapshot_every", "val_demos": "loop.val_demos",
+    "until_success": "loop.until_success", "patience": "loop.patience",
 }
 DDPG_OPTIONS = {"polyak": "loop.ddpg.polyak", "matmul_dtype": "loop.ddpg.matmul_dtype",
                 "compile_updates": "loop.ddpg.compile_updates",

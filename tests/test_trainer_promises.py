@@ -203,3 +203,46 @@ def test_the_paper_presets_own_values():
     assert resolved == (0.0, pytest.approx(50.0))
     her = build_config("ddpg-her", "push", {}, preset="paper")
     assert (her.noise_eps, her.random_eps, her.her_k, her.action_l2) == (0.2, 0.3, 4, 1.0)
+
+
+def test_early_stop_on_the_monitor_ewma_is_recorded_and_resumes(tmp_path, demo_file, cli,
+                                                                 monkeypatch):
+    """--until-success T --patience P stops after the P-th epoch in a row with EWMA >= T, says
+    why in config.json and the printout; --resume --epochs N trains on past it."""
+    import json
+
+    from dgail.loop import Trainer
+
+    scores = iter([0.2, 0.99, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
+    real = Trainer.evaluate
+
+    def scripted(self):  # the monitor's success, scripted: the EWMA crosses 0.3 at epoch 2
+        return {**real(self), "eval/success_rate": next(scores)}
+
+    monkeypatch.setattr(Trainer, "evaluate", scripted)
+    run = tmp_path / "run"
+    result = cli("train", "--demos", demo_file, *TINY, "--pretrain-steps", "0", "--epochs", "8",
+                 "--until-success", "0.3", "--patience", "2", "--run-dir", run)
+    assert result.exit_code == 0, result.output
+    rows = metrics(run)
+    ewma = [float(r["eval/success_ewma"]) for r in rows]
+    assert ewma[1] < 0.3 <= ewma[2] <= ewma[3] and len(rows) == 4  # epochs 2, 3
+    stopped = json.loads((run / "config.json").read_text())["stopped"]
+    assert stopped["epoch"] == 3 and stopped["of_epochs"] == 8
+    assert "stopped after epoch 3 of 8" in result.output
+    result = cli("train", "--resume", run, "--epochs", "8")
+    assert result.exit_code == 0, result.output
+    assert len(metrics(run)) == 8
+    assert "stopped" not in json.loads((run / "config.json").read_text())
+    assert json.loads((run / "config.json").read_text())["loop"]["until_success"] == 0.3
+
+
+def test_early_stop_is_the_default_of_dgail_train_without_epochs_or_preset():
+    from dgail.methods import early_stop
+
+    assert early_stop("dgail", None, None, None) == 0.95
+    assert early_stop("dgail", None, 50, None) is None  # a length asked for: all of it
+    assert early_stop("dgail", "paper", None, None) is None
+    assert early_stop("bc", None, None, None) is None
+    assert early_stop("dgail", None, None, 0.0) is None  # --until-success 0: off
+    assert early_stop("ddpgfd", None, 40, 0.9) == 0.9
