@@ -1,8 +1,16 @@
-import numpy as np
-import pytest
-from typer.testing import CliRunner
+import os
 
-from cli.main import app
+# Tests never reach the network nor report usage: set before anything imports huggingface_hub,
+# datasets (lerobot) or ray. An explicit setting in the environment wins.
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
+os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from typer.testing import CliRunner  # noqa: E402
+
+from cli.main import app  # noqa: E402
 
 
 @pytest.fixture

@@ -35,6 +35,28 @@ def digest(path):
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def wait_for(condition, proc, what, timeout=600, log=None):
+    """Poll `condition` until it holds. Fails with a message, never hangs: if `proc` exits
+    first (with the tail of its stderr `log`), or after `timeout` seconds (killing its group)."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if proc.poll() is not None:
+            tail = log.read_text()[-2000:] if log is not None and log.exists() else ""
+            pytest.fail(f"the process exited with code {proc.returncode} before {what}\n{tail}")
+        if time.monotonic() > deadline:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=60)
+            pytest.fail(f"no {what} after {timeout} s")
+        time.sleep(0.05)
+
+
+def run_ok(cmd, timeout=600):
+    """Run `cmd` to completion (at most `timeout` s); a failure shows its stderr."""
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    assert result.returncode == 0, result.stderr[-2000:]
+    return result
+
+
 def test_round_trip_equals_what_the_expert_did(push_demos):
     demos = read_demos(push_demos, task="push")
     assert demos.n_episodes == 12 and demos.observations.shape == (12, 51, 25)
@@ -134,20 +156,21 @@ def test_sigkill_mid_recording_keeps_completed_episodes_and_resumes(tmp_path):
     parts = tmp_path / "killed.h5.parts"
     cmd = [sys.executable, "-m", "dgail", "demos", "record", "--n", "200", "--n-envs", "4",
            "--out", str(out)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
-    deadline = time.time() + 120
-    while time.time() < deadline and len(list(parts.glob("batch_*[0-9].npz"))) < 3:
-        time.sleep(0.02)
+    log = tmp_path / "stderr.txt"
+    with log.open("w") as err:
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err,
+                                start_new_session=True)
+    wait_for(lambda: len(list(parts.glob("batch_*[0-9].npz"))) >= 3, proc,
+             "three completed batches", log=log)
     os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
+    proc.wait(timeout=60)
     assert not out.exists()
     done = sorted(parts.glob("batch_*[0-9].npz"))
     assert len(done) >= 3
     for path in done:  # every completed batch is readable
         with np.load(path, allow_pickle=False) as data:
             assert data["observation"].shape[1:] == (51, 25)
-    subprocess.run(cmd + ["--resume"], check=True, capture_output=True)
+    run_ok(cmd + ["--resume"])
     assert not parts.exists()
     demos = read_demos(out)
     assert demos.n_episodes == 200
@@ -176,8 +199,7 @@ def test_the_data_layer_loads_no_trainer():
 
     code = ("import sys, dgail.data.record, dgail.data.lerobot; "
             "print(' '.join(m for m in sys.modules if m.startswith('dgail')))")
-    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                            check=True).stdout.split()
+    loaded = run_ok([sys.executable, "-c", code]).stdout.split()
     assert "dgail.data.record" in loaded
     for trainer in ("dgail.loop", "dgail.offpolicy", "dgail.expert", "dgail.methods",
                     "dgail.algos", "dgail.discriminator"):

@@ -60,6 +60,7 @@ def test_vecenv_rejects_wrong_number_of_seeds():
 
 def test_workers_exit_when_their_parent_is_killed(tmp_path):
     import os
+    import select
     import signal
     import subprocess
     import sys
@@ -71,11 +72,22 @@ def test_workers_exit_when_their_parent_is_killed(tmp_path):
               "print(' '.join(str(p.pid) for p in venv._procs), flush=True)\n"
               "time.sleep(60)\n")
     proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
-    pids = [int(p) for p in proc.stdout.readline().split()]
+    try:  # the worker pids, or a failure within 600 s (a loaded machine starts slowly)
+        ready, _, _ = select.select([proc.stdout], [], [], 600)
+        line = proc.stdout.readline() if ready else ""
+    except BaseException:
+        proc.kill()
+        raise
+    if not ready or not line:
+        proc.kill()
+        proc.wait(timeout=60)
+        pytest.fail(f"the child printed no worker pids ({'timed out' if not ready else 'exited'}"
+                    f" with code {proc.returncode})")
+    pids = [int(p) for p in line.split()]
     assert len(pids) == 2
     os.kill(proc.pid, signal.SIGKILL)  # the parent only, not its process group
-    proc.wait()
-    deadline = time.time() + 10
+    proc.wait(timeout=60)
+    deadline = time.time() + 60
     alive = pids
     while alive and time.time() < deadline:
         time.sleep(0.2)

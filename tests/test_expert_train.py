@@ -25,6 +25,28 @@ def strip_wall(rs):
     return [{k: v for k, v in r.items() if k != "time/wall_s"} for r in rs]
 
 
+def wait_for(condition, proc, what, timeout=600, log=None):
+    """Poll `condition` until it holds. Fails with a message, never hangs: if `proc` exits
+    first (with the tail of its stderr `log`), or after `timeout` seconds (killing its group)."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if proc.poll() is not None:
+            tail = log.read_text()[-2000:] if log is not None and log.exists() else ""
+            pytest.fail(f"the process exited with code {proc.returncode} before {what}\n{tail}")
+        if time.monotonic() > deadline:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=60)
+            pytest.fail(f"no {what} after {timeout} s")
+        time.sleep(0.05)
+
+
+def run_ok(cmd, timeout=600):
+    """Run `cmd` to completion (at most `timeout` s); a failure shows its stderr."""
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    assert result.returncode == 0, result.stderr[-2000:]
+    return result
+
+
 def test_two_cycle_run_writes_a_valid_run_directory_and_resumes(tmp_path, cli):
     run = tmp_path / "run"
     result = cli("expert", "train", "--env", "push", "--epochs", "1", *TINY, "--run-dir", run)
@@ -66,19 +88,18 @@ def test_sigkill_mid_run_then_resume_loses_and_duplicates_nothing(tmp_path):
     run = tmp_path / "run"
     cmd = [sys.executable, "-m", "dgail", "expert", "train", "--epochs", "6", *TINY,
            "--run-dir", str(run)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
-    deadline = time.time() + 120
-    while time.time() < deadline:
-        if (run / "metrics.csv").exists() and len(rows(run)) >= 2:
-            break
-        time.sleep(0.05)
+    log = tmp_path / "stderr.txt"
+    with log.open("w") as err:
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err,
+                                start_new_session=True)
+    wait_for(lambda: (run / "metrics.csv").exists() and len(rows(run)) >= 2, proc,
+             "two epochs in metrics.csv", log=log)
     os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
+    proc.wait(timeout=60)
     done = len(rows(run))
     assert 2 <= done < 6
-    subprocess.run([sys.executable, "-m", "dgail", "expert", "train", "--epochs", "6",
-                    "--resume", str(run)], check=True, capture_output=True)
+    run_ok([sys.executable, "-m", "dgail", "expert", "train", "--epochs", "6", "--resume",
+            str(run)])
     assert [int(r["epoch"]) for r in rows(run)] == list(range(6))
     episodes = [int(r["episodes"]) for r in rows(run)]
     assert episodes == [4 * (i + 1) for i in range(6)]
