@@ -99,7 +99,8 @@ def parquet_episodes(root):
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    table = pa.concat_tables([pq.read_table(p) for p in sorted((root / "data").glob("**/*.parquet"))])
+    paths = sorted((root / "data").glob("**/*.parquet"))
+    table = pa.concat_tables([pq.read_table(p) for p in paths])
     table = table.sort_by([("episode_index", "ascending"), ("frame_index", "ascending")])
     n = len(set(table.column("episode_index").to_pylist()))
     out = {}
