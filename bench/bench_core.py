@@ -61,14 +61,19 @@ def random_sample(batch: int) -> dict[str, np.ndarray]:
     return {k: v.astype(np.float32) for k, v in sample.items()}
 
 
-def update_ms(batch: int, reps: int = 50, matmul_dtype: str = "float32") -> float:
-    agent = DDPG(task_spec("push"), DDPGConfig(matmul_dtype=matmul_dtype))
+def update_ms(batch: int, reps: int = 50, matmul_dtype: str = "float32",
+              device: str = "cpu") -> float:
+    """One DDPG update (the batch moved to `device` included), in ms."""
+    agent = DDPG(task_spec("push"), DDPGConfig(matmul_dtype=matmul_dtype), device=device)
     sample = random_sample(batch)
+    sync = torch.cuda.synchronize if device.startswith("cuda") else (lambda: None)
     for _ in range(5):
         agent.update(agent.to_batch(sample))
+    sync()
     start = time.perf_counter()
     for _ in range(reps):
         agent.update(agent.to_batch(sample))
+    sync()
     return (time.perf_counter() - start) / reps * 1e3
 
 
@@ -173,9 +178,18 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--sb3-steps", type=int, default=3000)
     parser.add_argument("--cycles", type=int, default=3)
+    parser.add_argument("--device", default="cpu",
+                        help="Also time the DDPG update on this device (e.g. cuda) against the "
+                             "CPU, in the same run.")
     args = parser.parse_args()
     torch.set_num_threads(2)
     print(f"CPU: {cpu_model()}; fastest matmul dtype here: {best_matmul_dtype()}")
+    if args.device != "cpu":
+        name = torch.cuda.get_device_name(0) if args.device.startswith("cuda") else args.device
+        for batch in (256, 1024, 4096):
+            cpu, dev = update_ms(batch), update_ms(batch, device=args.device)
+            print(f"DDPG update, batch {batch:4d}: {args.device} ({name}) {dev:.2f} ms, cpu "
+                  f"{cpu:.2f} ms (float32): cpu / {args.device} = {cpu / dev:.2f}x")
     raw = raw_env_rate()
     print(f"raw env (1 process, random actions):   {raw:8.0f} steps/s")
     coll = rollout_rate()

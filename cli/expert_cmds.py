@@ -38,6 +38,9 @@ def expert_train(
     matmul_dtype: str = typer.Option("float32", "--matmul-dtype",
                                      help="float32, or bfloat16 (autocast; fast with AMX)."),
     seed: int = typer.Option(0),
+    device: Optional[str] = typer.Option(
+        None, "--device", help="auto, cpu or cuda[:N] (default cpu; with --resume, continues "
+                               "the run there)."),
     out: Path = typer.Option(Path("runs"), help="Root for new run directories."),
     run_dir: Optional[Path] = typer.Option(None, "--run-dir", help="Exact run directory to create."),
     resume: Optional[Path] = typer.Option(None, help="Continue the run in this directory."),
@@ -49,17 +52,23 @@ def expert_train(
     from dgail.offpolicy import DDPGConfig
     from dgail.loop import LoopConfig
 
-    if resume is not None:  # the run's own config; only --epochs (a new total) applies
+    from dataclasses import replace
+
+    from dgail.device import resolve_device
+
+    if resume is not None:  # the run's own config; --epochs (a new total) and --device apply
         from dgail.loop import resumed_config
 
         config = resumed_config(resume, HERConfig, epochs)
+        if device is not None:
+            config = replace(config, loop=replace(config.loop, device=resolve_device(device)))
     else:
         env_id(env)
         config = HERConfig(
             loop=LoopConfig(task=env, epochs=epochs or 100, cycles_per_epoch=cycles,
                             n_envs=n_envs, workers=workers, test_episodes=test_episodes,
                             seed=seed, buffer_episodes=buffer_episodes,
-                            snapshot_every=snapshot_every,
+                            snapshot_every=snapshot_every, device=resolve_device(device),
                             ddpg=DDPGConfig(matmul_dtype=matmul_dtype, norm_clip=norm_clip)),
             rollouts_per_cycle=rollouts, updates_per_cycle=updates, batch_size=batch_size)
     cycles_per_epoch, env = config.loop.cycles_per_epoch, config.loop.task

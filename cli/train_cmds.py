@@ -108,6 +108,9 @@ def train(
     test_episodes: Optional[int] = _opt("Evaluation episodes per epoch (100).", "--test-episodes"),
     snapshot_every: Optional[int] = _opt("Keep every N-th epoch's policy as "
                                          "checkpoints/epoch-<row> (0: none).", "--snapshot-every"),
+    device: Optional[str] = _opt(
+        "auto, cpu or cuda[:N]: where the networks and updates run (default cpu; auto: a GPU "
+        "when torch sees one). With --resume, continues the run there.", "--device"),
     until_success: Optional[float] = _opt(
         "Stop once the monitor's success EWMA is >= this for --patience epochs in a row (0: "
         "off). Default for `dgail train` without --epochs or --preset: 0.95.", "--until-success"),
@@ -135,14 +138,22 @@ def train(
     from dgail.methods import early_stop, preset_settings, resume_plan
     from dgail.methods import train as train_method
 
-    if resume is not None:  # the run's own config; only --epochs (a new total) applies
+    from dgail.device import resolve_device
+
+    if resume is not None:  # the run's own config; --epochs (a new total) and --device apply
         method, config, saved_demos = resume_plan(resume, epochs)
         if demos is None and saved_demos:
             demos = Path(saved_demos)
+        if device is not None:
+            from dataclasses import replace
+
+            config = replace(config, loop=replace(
+                config.loop, device=resolve_device(device, cuda_ok=method != "sgail")))
     else:
         options = {k: str(v) if isinstance(v, Path) else v for k, v in ctx.params.items()
                    if k not in ("method", "demos", "env", "out", "run_dir", "resume", "preset")}
         spec = get_method(method)
+        options["device"] = resolve_device(device, cuda_ok=method != "sgail")
         given = options.pop("until_success", None)
         until = early_stop(method, preset, epochs, given)
         if given is None and until is not None:  # the default

@@ -162,7 +162,7 @@ class Discriminator:
             if rng is None:
                 raise DgailError("the discriminator's input noise needs the caller's generator")
             noise_x, noise_a = self.draw_noise(rng, len(x))
-            x, a = x + noise_x, a + noise_a
+            x, a = x + noise_x.to(x.device), a + noise_a.to(a.device)
             demo_x, demo_a = x[: len(demo_x)], a[: len(demo_x)]  # the R1 penalty's inputs
         with autocast if autocast is not None else torch.autocast("cpu", enabled=False):
             logits = self.net(x, a)

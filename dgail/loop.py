@@ -75,6 +75,8 @@ class LoopConfig:
     """Also keep the policy of every N-th epoch (checkpoints/epoch-<row>.safetensors, named by
     its metrics row; 0: none) to pick from later on validation tasks."""
     device: str = "cpu"
+    """Where the networks, optimisers and update batches live ('cpu', 'cuda', 'cuda:N';
+    dgail.device); rollouts and normalisers stay on the CPU."""
     until_success: float | None = None
     """Stop early once the monitor's success EWMA (eq. 17) has been >= this for `patience`
     epochs in a row (None: run all `epochs`). The reason is printed and kept in config.json
@@ -439,9 +441,11 @@ def launch(make_trainer: Callable[[Any, RunDir], Trainer], config, method: str,
     if resume is not None:
         run = RunDir.open(resume)
         saved = resumed_config(resume, type(config))
-        until = config.loop.until_success  # resumed_config dropped it where --epochs was given
+        # what the caller may change on a resume: the early stop (dropped with a new --epochs)
+        # and the device (a run continues on another device as it would have on its own)
+        keep = {"until_success": config.loop.until_success, "device": config.loop.device}
         config = resumed_config(resume, type(config), max(config.loop.epochs, saved.loop.epochs))
-        config = replace(config, loop=replace(config.loop, until_success=until))
+        config = replace(config, loop=replace(config.loop, **keep))
         trainer = make_trainer(config, run)
         if run.last_ckpt.exists():
             trainer.resume()

@@ -71,7 +71,7 @@ LOOP_OPTIONS = {
     "cycles": "loop.cycles_per_epoch", "test_episodes": "loop.test_episodes",
     "buffer_episodes": "loop.buffer_episodes", "workers": "loop.workers",
     "snapshot_every": "loop.snapshot_every", "val_demos": "loop.val_demos",
-    "until_success": "loop.until_success", "patience": "loop.patience",
+    "until_success": "loop.until_success", "patience": "loop.patience", "device": "loop.device",
 }
 DDPG_OPTIONS = {"polyak": "loop.ddpg.polyak", "matmul_dtype": "loop.ddpg.matmul_dtype",
                 "compile_updates": "loop.ddpg.compile_updates",

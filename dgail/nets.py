@@ -24,8 +24,8 @@ def run_mlp(net: nn.Sequential, x: torch.Tensor) -> torch.Tensor:
     (so Q-values and logits keep full precision when the matmuls run in bfloat16)."""
     for layer in net[:-1]:
         x = layer(x)
-    if not torch.is_autocast_enabled(x.device.type):
-        return net[-1](x)
+    if x.device.type not in ("cpu", "cuda") or not torch.is_autocast_enabled(x.device.type):
+        return net[-1](x)  # (the 'meta' device of the device checks has no autocast)
     with torch.autocast(x.device.type, enabled=False):
         return net[-1](x.float())
 
@@ -48,7 +48,8 @@ def adam(net: torch.nn.Module, lr: float, betas: tuple[float, float]) -> torch.o
     """Adam with the fused CPU kernel (one kernel per parameter instead of ~8 small ops; about
     7-20 % of a batch-256 DDPG update, bench/bench_optimizer.py). A checkpoint's saved param
     groups keep the implementation it was trained with on resume."""
-    return torch.optim.Adam(net.parameters(), lr, betas=tuple(betas), fused=True)
+    fused = next(net.parameters()).device.type in ("cpu", "cuda")  # not on the checks' 'meta'
+    return torch.optim.Adam(net.parameters(), lr, betas=tuple(betas), fused=fused)
 
 
 def flush_denormals() -> None:

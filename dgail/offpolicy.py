@@ -10,6 +10,7 @@ A method plugs in two things:
 
 from __future__ import annotations
 
+import contextlib
 import copy
 from dataclasses import dataclass
 from typing import Callable, Sequence
@@ -239,8 +240,9 @@ class DDPG:
 
     def autocast(self):
         """Context for update-time forward passes (a no-op in float32)."""
-        return torch.autocast(self.device.type, dtype=torch.bfloat16,
-                              enabled=self.config.matmul_dtype == "bfloat16")
+        if self.config.matmul_dtype != "bfloat16":
+            return contextlib.nullcontext()
+        return torch.autocast(self.device.type, dtype=torch.bfloat16)
 
     def update(self, batch: Batch, reward_fn: RewardFn = env_reward,
                actor_terms: Sequence[ActorTerm] = (), q_weight: float = 1.0,

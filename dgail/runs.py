@@ -193,8 +193,14 @@ class RunDir:
                        if ".tmp" not in p.name and int(p.stem.split("_")[1]) < epochs_done)
         chunks, total = [], 0
         for path in reversed(paths):
-            with np.load(path, allow_pickle=False) as data:
-                chunk = {k: data[k] for k in data.files}
+            try:
+                with np.load(path, allow_pickle=False) as data:
+                    chunk = {k: data[k] for k in data.files}
+            except (ValueError, OSError, KeyError, EOFError) as exc:
+                raise DgailError(f"{path}: not a replay chunk of plain arrays ({exc}); "
+                                 f"nothing was loaded from it") from None
+            if "action" not in chunk:
+                raise DgailError(f"{path}: replay chunk without 'action'")
             chunks.append(chunk)
             total += len(chunk["action"])
             if total >= keep_last:

@@ -197,10 +197,6 @@ def test_a_pickle_in_the_persisted_replay_is_never_unpickled(kind, tmp_path, run
     assert files(run_copy) == before
 
 
-@pytest.mark.xfail(strict=True, raises=ValueError,
-                   reason="dgail/runs.py RunDir.load_replay_chunks lets np.load's ValueError "
-                          "through instead of a DgailError naming the chunk (a traceback, "
-                          "exit 1)")
 @pytest.mark.parametrize("kind", ["pickle", "object-array", "garbage"])
 def test_a_replay_chunk_that_is_not_plain_arrays_is_a_clear_error(kind, tmp_path, run_copy,
                                                                  cli):

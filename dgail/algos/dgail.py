@@ -196,7 +196,9 @@ class DGAIL(Trainer):
             metrics = self.disc.update(demo["x"], demo["action"], gen["x"], gen_action,
                                        agent.autocast(), self.rng)
         batch = {k: torch.cat([gen[k], demo[k]]) for k in ("x", "x_next", "action")}
-        batch["is_demo"] = torch.cat([torch.zeros(len(gen["x"])), torch.ones(len(demo["x"]))])
+        device = gen["x"].device
+        batch["is_demo"] = torch.cat([torch.zeros(len(gen["x"]), device=device),
+                                      torch.ones(len(demo["x"]), device=device)])
         # 2. the critic, eqs. (13)-(15), on both halves: r = D(s|g, mu(s|g)) from the current
         #    D, never stored (or D(s|g, a) of the replayed pair)
         pi = agent.policy_actions(batch)
@@ -208,7 +210,7 @@ class DGAIL(Trainer):
         #    mean mu||^2 (+ the BC term), on the exploration half (or both halves)
         rows = None
         if not cfg.actor_on_demos:
-            rows = torch.zeros(len(batch["x"]), dtype=torch.bool)
+            rows = torch.zeros(len(batch["x"]), dtype=torch.bool, device=device)
             rows[: len(gen["x"])] = True
         metrics.update(agent.actor_step(batch, pi, self.actor_terms, cfg.zeta1, rows))
         return metrics

@@ -125,6 +125,9 @@ class PPOAgent:
                                            self.config.norm_clip, self.config.clip_obs,
                                            self.config.input_frame)
         self.inputs.update(data["observation"], data["desired_goal"])
+        if config.loop.device != "cpu":
+            raise DgailError("sgail runs on the CPU only (Stable-Baselines3's PPO at these "
+                             "network sizes); use --device cpu")
         self.disc = Discriminator(spec, config.disc, seed=seed)
         venv = DummyVecEnv([lambda: _flat_env(spec.task, self.inputs)] * config.loop.n_envs)
         venv.seed(seed)

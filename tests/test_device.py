@@ -1,0 +1,141 @@
+"""`--device`: resolution, the device recorded and changed on resume, every update's tensors on
+the run's device (checked on torch's 'meta' device, which refuses to mix with CPU tensors), and,
+where CUDA is present, a real run on it loaded back on the CPU."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from dgail.configs import to_dict
+from dgail.data import read_demos
+from dgail.device import resolve_device
+from dgail.errors import DgailError
+from dgail.methods import build_config
+from dgail.runs import RunDir
+
+TINY = {"cycles": 1, "n_envs": 2, "test_episodes": 2, "buffer_episodes": 20, "workers": 0,
+        "matmul_dtype": "float32", "batch_size": 16}
+TINY_FLAGS = ["--epochs", "1", "--cycles", "1", "--n-envs", "2", "--test-episodes", "2",
+              "--updates", "2", "--batch-size", "16", "--workers", "0", "--pretrain-steps", "0"]
+CUDA = torch.cuda.is_available()
+
+
+def test_device_names_resolve_or_are_refused():
+    assert resolve_device("cpu") == "cpu" and resolve_device(None) == "cpu"
+    assert resolve_device("auto") == ("cuda" if CUDA else "cpu")
+    assert resolve_device("auto", cuda_ok=False) == "cpu"
+    for bad in ("tpu", "cuda:x", "gpu0"):
+        with pytest.raises(DgailError, match="--device must be"):
+            resolve_device(bad)
+    with pytest.raises(DgailError, match="CPU only"):
+        resolve_device("cuda", cuda_ok=False)
+    if not CUDA:
+        with pytest.raises(DgailError, match="no CUDA device"):
+            resolve_device("cuda:0")
+
+
+def test_train_records_the_device_and_a_resume_may_change_it(tmp_path, demo_file, cli):
+    run = tmp_path / "run"
+    result = cli("train", "--demos", demo_file, *TINY_FLAGS, "--device", "auto", "--run-dir", run)
+    assert result.exit_code == 0, result.output
+    assert json.loads((run / "config.json").read_text())["loop"]["device"] == (
+        "cuda" if CUDA else "cpu")
+    result = cli("train", "--resume", run, "--epochs", "2", "--device", "cpu")
+    assert result.exit_code == 0, result.output
+    assert len(RunDir.open(run).metrics()) == 2
+    result = cli("train", "--demos", demo_file, *TINY_FLAGS, "--device", "tpu",
+                 "--run-dir", tmp_path / "bad")
+    assert result.exit_code == 2 and "--device must be" in result.output
+    assert not (tmp_path / "bad").exists()
+    result = cli("train", "--method", "sgail", "--demos", demo_file, "--device", "cuda",
+                 "--run-dir", tmp_path / "bad")
+    assert result.exit_code == 2 and not (tmp_path / "bad").exists()
+
+
+@pytest.fixture
+def meta_checks(monkeypatch):
+    """Run updates on torch's 'meta' device: shapes only, and any operation that mixes a meta
+    tensor with a CPU one (a tensor made without the run's device) raises. Numbers read from
+    meta tensors (metrics, masks) are stand-ins."""
+    import torch.fx.experimental._config as fx_config
+
+    item, as_bool = torch.Tensor.item, torch.Tensor.__bool__
+    monkeypatch.setattr(torch.Tensor, "item", lambda t: 0.0 if t.is_meta else item(t))
+    monkeypatch.setattr(torch.Tensor, "__bool__", lambda t: True if t.is_meta else as_bool(t))
+    with fx_config.patch(meta_nonzero_assume_all_nonzero=True):  # boolean masks on meta
+        yield
+
+
+def _fill(trainer, demo_file):
+    demos = read_demos(demo_file).episode_arrays()
+    trainer.replay.store({k: demos[k] for k in trainer.replay.data})
+    trainer.agent.update_normalizers(demos["observation"], demos["desired_goal"])
+
+
+@pytest.mark.parametrize("options", [
+    {},  # dgail's defaults: BC with the Q-filter, IM on demo rows, actor on both halves
+    {"actor_on_demos": False, "bc_weight": 0.0, "pretrain_steps": 0, "im_rows": "all",
+     "disc_gen_action": "policy", "log_eps": 1e-8},  # the paper's eq. (16) and its readings
+    {"disc_input_noise": 0.3, "reward_form": "logit-std", "grad_penalty": 1.0},
+])
+def test_dgail_iterations_keep_every_tensor_on_the_runs_device(options, tmp_path, demo_file,
+                                                               meta_checks):
+    from dgail.algos.dgail import DGAIL
+
+    config = build_config("dgail", "push", {**TINY, **options, "device": "meta"},
+                          demos="x").resolved()
+    trainer = DGAIL(config, RunDir.create(tmp_path / "r", to_dict(config)), read_demos(demo_file))
+    _fill(trainer, demo_file)
+    nets = [*trainer.agent.modules().values(), trainer.disc.net]
+    assert all(p.is_meta for net in nets for p in net.parameters())
+    for gen, demo in trainer.sample_batches(2):
+        assert all(v.is_meta for v in (*gen.values(), *demo.values()))
+        trainer.learn(gen, demo)
+    trainer.agent.soft_update()
+    trainer.agent.bc_step(trainer.agent.to_batch(trainer.gather_demos(
+        trainer.demo_buffer.draw(8, trainer.rng, 0.0))))
+    for opt in (*trainer.agent.optimizers().values(), trainer.disc.opt):
+        assert all(t.is_meta for state in opt.state.values() for k, t in state.items()
+                   if k != "step" and torch.is_tensor(t))
+
+
+@pytest.mark.parametrize("method", ["ddpg-her", "ddpgfd"])
+def test_her_updates_keep_every_tensor_on_the_runs_device(method, tmp_path, demo_file,
+                                                          meta_checks):
+    from dgail.methods import get_method
+
+    config = build_config(method, "push", {**TINY, "device": "meta", "updates": 2}, demos="x")
+    spec = get_method(method)
+    trainer = spec.make_trainer(spec.finalize(config), RunDir.create(tmp_path / "r",
+                                                                     to_dict(config)),
+                                read_demos(demo_file))
+    _fill(trainer, demo_file)
+    for _ in range(2):
+        batch = trainer.agent.to_batch(trainer.sample_batch())
+        assert all(v.is_meta for v in batch.values())
+        trainer.update(batch)
+    trainer.agent.soft_update()
+
+
+@pytest.mark.skipif(not CUDA, reason="needs a CUDA device (bench/gpu_check.sh runs it there)")
+def test_a_cuda_run_trains_resumes_on_the_cpu_and_its_policy_loads_anywhere(tmp_path, demo_file,
+                                                                           cli):
+    from dgail.checkpoints import PolicyCheckpoint
+
+    run = tmp_path / "run"
+    for compiled in ([], ["--compile"]):
+        target = run.with_name(f"run{len(compiled)}")
+        result = cli("train", "--demos", demo_file, *TINY_FLAGS, *compiled, "--device", "cuda",
+                     "--run-dir", target)
+        assert result.exit_code == 0, result.output
+        assert json.loads((target / "config.json").read_text())["loop"]["device"] == "cuda"
+        result = cli("train", "--resume", target, "--epochs", "2", "--device", "cpu")
+        assert result.exit_code == 0, result.output
+        result = cli("train", "--resume", target, "--epochs", "3", "--device", "cuda")
+        assert result.exit_code == 0, result.output
+        assert len(RunDir.open(target).metrics()) == 3
+        policy = PolicyCheckpoint(target / "checkpoints" / "last.safetensors")
+        obs = read_demos(demo_file)
+        assert np.isfinite(policy.act(obs.observations[:, 0], obs.desired_goals[:, 0])).all()
