@@ -19,7 +19,9 @@ from cli.progress import RecordProgress
 def demos_record(
     env: str = typer.Option("push", "--env", help="Task name."),
     n: int = typer.Option(1000, "--n", help="Episodes to record."),
-    expert: str = typer.Option("builtin", help="'builtin', a checkpoint file or a run directory."),
+    expert: str = typer.Option("builtin", help="'builtin', a checkpoint file, a run directory, "
+                                               "or 'keyboard' (a scripted keyboard-style "
+                                               "demonstrator, the stand-in for a person)."),
     out: Optional[Path] = typer.Option(None, help="Output file (.h5) or LeRobot directory; "
                                                   "default <env>.h5"),
     fmt: str = typer.Option("hdf5", "--format", help="hdf5 or lerobot."),

@@ -368,6 +368,9 @@ def single_torch_thread(active: bool):
 def _rollout(vec_env: VecEnv, policy: Policy, seeds: np.ndarray, steps: int):
     obs = vec_env.reset(seeds)
     n = vec_env.n_envs
+    start = getattr(policy, "start_episodes", None)  # a stateful policy: new episodes begin
+    if start is not None:
+        start(n)
     out = {k: np.empty((n, steps + 1, v.shape[-1]), np.float32) for k, v in obs.items()}
     actions, rewards, success = None, np.empty((n, steps), np.float32), np.empty((n, steps), np.float32)
     for t in range(steps):

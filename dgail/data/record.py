@@ -72,19 +72,28 @@ def record_demos(config: RecordConfig, out: str | Path, force: bool = False, res
         raise DgailError(f"--n must be positive, not {config.n}")
     if out.exists() and not force:
         raise DgailError(f"{out}: exists; pass --force to overwrite it")
-    policy = load_expert(config.task, config.expert)
+    policy = keyboard = None
+    if config.expert == "keyboard":  # the scripted keyboard-style demonstrator
+        from dgail.teleop import keyboard as keyboard_module
+
+        keyboard, expert_file = keyboard_module, Path(keyboard_module.__file__)
+    else:
+        policy = load_expert(config.task, config.expert)
+        expert_file = policy.path
     if config.cameras and min(config.image_size) < 1:
         raise DgailError(f"--image-size must be positive, not {config.image_size}")
     manifest = {"config": {k: (list(v) if isinstance(v, tuple) else v)
                            for k, v in asdict(config).items() if k not in ("n", "workers")},
-                "expert_sha256": sha256(policy.path)}
+                "expert_sha256": sha256(expert_file)}
     parts = parts_dir(out)
     batches = _open_parts(parts, manifest, resume, force)
     kept = sum(len(b["seed"]) for b in batches)
     attempted = sum(int(b["attempted"]) for b in batches)
     successes = sum(int(b["successes"]) for b in batches)
     rng = np.random.default_rng([config.seed, attempted])
-    act = policy  # deterministic: runs inside the env workers
+    if keyboard is not None:  # its reaction delays drawn from this recording's seed
+        policy = keyboard.KeyboardDemonstrator(config.task, seed=config.seed + attempted)
+    act = policy  # the deterministic expert runs inside the env workers
     if config.noise > 0:
         def act(obs, goal):
             a = policy.act(obs, goal)
@@ -121,17 +130,36 @@ def record_demos(config: RecordConfig, out: str | Path, force: bool = False, res
               for camera in config.cameras}
     attrs = {
         "task": config.task, "env_id": env_id(config.task), "env_kwargs": {},
-        "expert": {"name": config.expert, "path": str(policy.path),
-                   "measured": policy.meta.get("measured", {}).get("heldout", {}).get("success_rate")},
+        "expert": _expert_attrs(config, policy, keyboard, expert_file),
         "expert_sha256": manifest["expert_sha256"], "record_seed": config.seed,
         "exploration_noise": config.noise, "only_success": config.only_success,
         "attempted_episodes": attempted,
         "expert_success_rate": successes / attempted if attempted else 0.0,
+        "mean_steps_to_success": _mean_steps_to_success(episodes["is_success"]),
         "dgail_version": __version__, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
     write_demos(out, episodes, attrs, images=images)
     shutil.rmtree(parts)
     return out
+
+
+def _expert_attrs(config: RecordConfig, policy, keyboard, expert_file: Path) -> dict:
+    if keyboard is not None:
+        from dgail.teleop import controls
+
+        return {"name": "keyboard", "kind": "scripted keyboard-style demonstrator "
+                "(dgail.teleop.keyboard: one axis at a time, the gripper as a toggle)",
+                "path": str(expert_file), "step": controls.STEP,
+                "reaction_steps": list(keyboard.REACTION_STEPS)}
+    return {"name": config.expert, "path": str(policy.path),
+            "measured": policy.meta.get("measured", {}).get("heldout", {}).get("success_rate")}
+
+
+def _mean_steps_to_success(is_success: np.ndarray) -> float:
+    """Mean 1-based step of the first success over the episodes that ever succeed (NaN: none)."""
+    hits = np.asarray(is_success) > 0.5
+    ever = hits.any(axis=1)
+    return float((np.argmax(hits, axis=1) + 1)[ever].mean()) if ever.any() else float("nan")
 
 
 def _open_parts(parts: Path, manifest: dict, resume: bool, force: bool) -> list[dict]:

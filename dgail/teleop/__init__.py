@@ -1,0 +1,3 @@
+"""Demonstrations from people: the controls a person drives the Fetch arm with, and a scripted
+demonstrator that acts only through them (the stand-in for human demonstrations in
+experiments). Imports envs and data; never imported by trainers."""
