@@ -78,6 +78,47 @@ def demos_record(
     print_info(path)
 
 
+@demos_app.command("teleop")
+@user_errors
+def demos_teleop(
+    env: str = typer.Option("push", "--env", help="Task name."),
+    out: Path = typer.Option(..., "--out", help="The HDF5 file the kept episodes go to."),
+    seed: int = typer.Option(0, help="Selects the recording task seeds (as `record`)."),
+    host: str = typer.Option("127.0.0.1", help="Address to bind; anything but 127.0.0.1 lets "
+                                               "other machines reach the page (the token still "
+                                               "guards it)."),
+    port: int = typer.Option(8765),
+    person: str = typer.Option("human", help="Who demonstrates (the file's expert name)."),
+    size: int = typer.Option(480, help="Height and width of the page's view."),
+    camera: Optional[list[str]] = typer.Option(
+        None, "--camera", help="Also store frames from this camera with each kept episode (as "
+                               "`record --camera`)."),
+    image_size: tuple[int, int] = typer.Option((128, 128), "--image-size"),
+    force: bool = typer.Option(False, help="Overwrite an existing output."),
+    resume: bool = typer.Option(False, help="Continue an interrupted session's kept episodes."),
+):
+    """Record demonstrations yourself: a local web page shows the scene and takes the keyboard
+    (one step per key press); kept episodes are written as `dgail demos record` writes them."""
+    from dgail.teleop.app import serve
+    from dgail.teleop.session import TeleopSession
+
+    session = TeleopSession(env, out, seed=seed, resume=resume, force=force, size=size,
+                            cameras=tuple(camera or ()), image_size=tuple(image_size),
+                            person=person)
+    if host not in ("127.0.0.1", "localhost", "::1"):
+        err_console.print(f"[bold yellow]warning:[/] binding {escape(host)}: other machines can "
+                          f"reach this page; anyone with the URL's token can drive it")
+    console.print(f"{session.kept} episodes kept so far; each one goes to {session.parts} at "
+                  f"once, the file {out} is written by the page's Finish")
+    try:
+        serve(session, host=host, port=port, announce=console.print)
+    finally:
+        session.close()
+    if not out.exists():
+        console.print(f"stopped before Finish: the kept episodes wait in {session.parts}; "
+                      f"continue with --resume")
+
+
 @demos_app.command("info")
 @user_errors
 def demos_info(

@@ -92,6 +92,11 @@ class EpisodeRenderer:
         mujoco.mj_copyData(env.data, env.model, self._saved)
         return frame
 
+    def frame(self, camera: str | None = None) -> np.ndarray:
+        """(H, W, 3) uint8: the env's current state from `camera` (the first one by default),
+        without changing what the next step computes."""
+        return self._frame(camera or self.cameras[0])
+
     def frames(self, seed: int, actions: np.ndarray,
                observations: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """(T+1, H, W, 3) uint8 frames per camera of the episode reset with `seed` and stepped
