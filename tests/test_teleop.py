@@ -187,3 +187,19 @@ def load_seed_of_first(out):
     parts = sorted((out.parent / (out.name + ".parts")).glob("batch_*.npz"))
     with np.load(parts[0]) as data:
         return data["seed"][0]
+
+
+def test_camera_frames_are_stored_with_each_kept_episode(tmp_path):
+    from dgail.data import load_frames
+
+    out = tmp_path / "cam.h5"
+    session = TeleopSession("push", out, size=64, cameras=("default",), image_size=(32, 32))
+    for control in ["x+"] * 25 + ["gripper"] + ["y-"] * 24:
+        session.control(control)
+    session.keep()
+    session.finish()
+    session.close()
+    assert validate_demos(out) == []
+    frames = load_frames(out, 0, "default")
+    assert frames.shape == (51, 32, 32, 3) and frames.dtype == np.uint8
+    assert np.abs(frames[-1].astype(int) - frames[0].astype(int)).mean() > 0.1  # the arm moved
