@@ -274,7 +274,7 @@ def demos_export(
             export_hdf5(path, out, force=force, workers=workers)
         print_info(out)
     elif to == "minari":
-        from dgail.data.minari import export_minari
+        from dgail.data.convert import export_minari
 
         with console.status(f"writing {out}"):
             export_minari(path, out, dataset_id=dataset_id, force=force)

@@ -21,7 +21,7 @@ def digest(path):
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory, demo_file):
     out = tmp_path_factory.mktemp("minari") / "push-scripted-v0"
-    from dgail.data.minari import export_minari
+    from dgail.data.convert import export_minari
 
     export_minari(demo_file, out)
     return out

@@ -20,11 +20,9 @@ from typing import Any, Sequence
 import numpy as np
 
 from dgail.data import Demos, load_demos, load_frames
+from dgail.data.convert import COMPUTED
 from dgail.data.hdf5 import write_demos
 from dgail.errors import DgailError
-
-COMPUTED = ("format_version", "episodes", "steps", "success_rate", "cameras")
-"""File attributes write_demos derives from the data itself."""
 PER_SOURCE = ("expert", "expert_sha256", "record_seed", "exploration_noise", "only_success",
               "attempted_episodes", "created", "source", "curated")
 """Attributes that describe one recording: kept in `curated.sources`, not as the file's own."""

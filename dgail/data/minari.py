@@ -1,7 +1,7 @@
 """Minari datasets (Farama's offline-RL format, the successor of D4RL), read and written through
 the `minari` package (0.5.x; its writer needs `minari[create]`).
 
-Written (`export_minari`): one Minari episode per demonstration, through minari's own
+Written (`dgail.data.convert.export_minari`): one Minari episode per demonstration, through minari's own
 `create_dataset_from_buffers`, with the observations as gymnasium-robotics' dict
 (`observation`, `achieved_goal`, `desired_goal`; T+1 rows), the actions, the rewards the env
 gave, terminations (never: Fetch tasks do not end early) and truncations (at the last step: the
@@ -21,9 +21,6 @@ from __future__ import annotations
 import contextlib
 import os
 import re
-import shutil
-import tempfile
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -157,55 +154,3 @@ def _datasets_root(root: Path):
             os.environ.pop("MINARI_DATASETS_PATH", None)
         else:
             os.environ["MINARI_DATASETS_PATH"] = before
-
-
-def export_minari(source: str | Path, out: str | Path, dataset_id: str | None = None,
-                  force: bool = False) -> Path:
-    """Write the demonstrations at `source` (any dataset dgail reads) as the Minari dataset
-    directory `out` (see the module doc). Built in a temporary directory beside `out` and moved
-    into place at the end: an interrupted export leaves nothing at `out`."""
-    from dgail.data import load_demos
-    from dgail.envs import make_env
-
-    out = Path(out)
-    if out.exists() and not force:
-        raise DgailError(f"{out}: exists; pass --force to replace it")
-    demos = load_demos(source)  # camera frames stay in the source: Minari holds the states
-    minari = require_minari()
-    from minari.data_collector.episode_buffer import EpisodeBuffer
-
-    dataset_id = dataset_id or default_dataset_id(out)
-    env = make_env(demos.task)
-    try:
-        compute_reward = env.unwrapped.compute_reward
-        buffers = []
-        for i in range(demos.n_episodes):
-            reset_success = 1.0 + float(compute_reward(demos.achieved_goals[i, 0],
-                                                       demos.desired_goals[i, 0], {}))
-            steps = demos.actions.shape[1]
-            buffers.append(EpisodeBuffer(
-                id=i, seed=int(demos.seeds[i]) if demos.seeds[i] >= 0 else None,
-                observations={"observation": demos.observations[i].astype(np.float64),
-                              "achieved_goal": demos.achieved_goals[i].astype(np.float64),
-                              "desired_goal": demos.desired_goals[i].astype(np.float64)},
-                actions=demos.actions[i].astype(np.float32),
-                rewards=demos.rewards[i].astype(np.float64).tolist(),
-                terminations=[False] * steps, truncations=[False] * (steps - 1) + [True],
-                infos={"is_success": np.concatenate([[reset_success],
-                                                     demos.is_success[i]]).astype(np.float64)}))
-        out.parent.mkdir(parents=True, exist_ok=True)
-        expert = demos.attrs.get("expert")
-        with tempfile.TemporaryDirectory(dir=out.parent, prefix=f".{out.name}.") as tmp, \
-                _datasets_root(Path(tmp)), warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)  # minari's notes on unset metadata
-            minari.create_dataset_from_buffers(
-                dataset_id, buffers, env=env, author="dgail", eval_env=env.spec,
-                algorithm_name=(expert.get("name") if isinstance(expert, dict) else str(expert)),
-                description=f"dgail demonstrations of {demos.task} from {source}")
-            built = Path(tmp) / dataset_id
-            if out.exists():
-                shutil.rmtree(out) if out.is_dir() else out.unlink()
-            os.replace(built, out)
-    finally:
-        env.close()
-    return out
