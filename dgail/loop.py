@@ -82,6 +82,7 @@ class LoopConfig:
     epochs in a row (None: run all `epochs`). The reason is printed and kept in config.json
     under 'stopped'."""
     patience: int = 3
+    """Epochs in a row at or above `until_success` before an early stop."""
     val_demos: str | None = None
     """Held-out demonstrations (any dataset `load_demos` reads): each epoch the policy's action
     error on them and, with a discriminator, D's output on them, beside the same figures on as
@@ -268,6 +269,8 @@ class Trainer:
         loop = self.loop
         self.run.truncate_metrics(self.epoch)
         self.run.tensorboard(purge_step=self.epoch)
+        if self.epoch > 0 and self._reached_target():  # an early-stopped run, resumed as it was
+            return self.run.metrics()
         doc = self.run.config()
         if "stopped" in doc and self.epoch < loop.epochs:  # trained on past an early stop
             del doc["stopped"]

@@ -230,6 +230,9 @@ def test_early_stop_on_the_monitor_ewma_is_recorded_and_resumes(tmp_path, demo_f
     stopped = json.loads((run / "config.json").read_text())["stopped"]
     assert stopped["epoch"] == 3 and stopped["of_epochs"] == 8
     assert "stopped after epoch 3 of 8" in result.output
+    result = cli("train", "--resume", run)  # as it was (e.g. after a crash): nothing more to do
+    assert result.exit_code == 0, result.output
+    assert len(metrics(run)) == 4 and "stopped after epoch 3 of 8" in result.output
     result = cli("train", "--resume", run, "--epochs", "8")
     assert result.exit_code == 0, result.output
     assert len(metrics(run)) == 8
