@@ -95,7 +95,7 @@ def demos_teleop(
                                "`record --camera`)."),
     image_size: tuple[int, int] = typer.Option((128, 128), "--image-size"),
     force: bool = typer.Option(False, help="Overwrite an existing output."),
-    resume: bool = typer.Option(False, help="Continue an interrupted session's kept episodes."),
+    resume: bool = typer.Option(False, help="Continue an interrupted recording's kept episodes."),
 ):
     """Record demonstrations yourself: a local web page shows the scene and takes the keyboard
     (one step per key press); kept episodes are written as `dgail demos record` writes them."""

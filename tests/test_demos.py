@@ -6,7 +6,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 
 import h5py
 import numpy as np
@@ -16,6 +15,7 @@ from dgail.data import load_demos, read_demos, validate_demos
 from dgail.envs import make_env, task_seeds
 from dgail.errors import DgailError
 from dgail.checkpoints import load_expert
+from waiting import run_ok, wait_for
 
 
 @pytest.fixture(scope="module")
@@ -33,28 +33,6 @@ def push_demos(tmp_path_factory):
 
 def digest(path):
     return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
-def wait_for(condition, proc, what, timeout=600, log=None):
-    """Poll `condition` until it holds. Fails with a message, never hangs: if `proc` exits
-    first (with the tail of its stderr `log`), or after `timeout` seconds (killing its group)."""
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if proc.poll() is not None:
-            tail = log.read_text()[-2000:] if log is not None and log.exists() else ""
-            pytest.fail(f"the process exited with code {proc.returncode} before {what}\n{tail}")
-        if time.monotonic() > deadline:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=60)
-            pytest.fail(f"no {what} after {timeout} s")
-        time.sleep(0.05)
-
-
-def run_ok(cmd, timeout=600):
-    """Run `cmd` to completion (at most `timeout` s); a failure shows its stderr."""
-    result = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
-    assert result.returncode == 0, result.stderr[-2000:]
-    return result
 
 
 def test_round_trip_equals_what_the_expert_did(push_demos):
@@ -194,7 +172,6 @@ def test_default_demos_are_recorded_once_and_keyed_by_the_expert(tmp_path, monke
 def test_the_data_layer_loads_no_trainer():
     """Recording and reading demonstrations needs the envs and a policy file, never the
     training stack (no import runs upward: data -> expert -> training)."""
-    import subprocess
     import sys
 
     code = ("import sys, dgail.data.record, dgail.data.lerobot; "

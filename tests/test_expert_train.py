@@ -6,11 +6,11 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 
 from dgail.checkpoints import read_checkpoint
+from waiting import run_ok, wait_for
 
 TINY = ["--cycles", "2", "--n-envs", "2", "--rollouts", "1", "--updates", "3",
         "--batch-size", "64", "--test-episodes", "2", "--buffer-episodes", "100"]
@@ -23,28 +23,6 @@ def rows(run):
 
 def strip_wall(rs):
     return [{k: v for k, v in r.items() if k != "time/wall_s"} for r in rs]
-
-
-def wait_for(condition, proc, what, timeout=600, log=None):
-    """Poll `condition` until it holds. Fails with a message, never hangs: if `proc` exits
-    first (with the tail of its stderr `log`), or after `timeout` seconds (killing its group)."""
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if proc.poll() is not None:
-            tail = log.read_text()[-2000:] if log is not None and log.exists() else ""
-            pytest.fail(f"the process exited with code {proc.returncode} before {what}\n{tail}")
-        if time.monotonic() > deadline:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=60)
-            pytest.fail(f"no {what} after {timeout} s")
-        time.sleep(0.05)
-
-
-def run_ok(cmd, timeout=600):
-    """Run `cmd` to completion (at most `timeout` s); a failure shows its stderr."""
-    result = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
-    assert result.returncode == 0, result.stderr[-2000:]
-    return result
 
 
 def test_two_cycle_run_writes_a_valid_run_directory_and_resumes(tmp_path, cli):
