@@ -41,6 +41,9 @@ def expert_train(
     device: Optional[str] = typer.Option(
         None, "--device", help="auto, cpu or cuda[:N] (default cpu; with --resume, continues "
                                "the run there)."),
+    threads: Optional[int] = typer.Option(
+        None, "--threads", help="torch CPU threads (0: as many as the cores other processes leave "
+                             "free, re-measured as it runs)."),
     out: Path = typer.Option(Path("runs"), help="Root for new run directories."),
     run_dir: Optional[Path] = typer.Option(None, "--run-dir", help="Exact run directory to create."),
     resume: Optional[Path] = typer.Option(None, help="Continue the run in this directory."),
@@ -62,6 +65,8 @@ def expert_train(
         config = resumed_config(resume, HERConfig, epochs)
         if device is not None:
             config = replace(config, loop=replace(config.loop, device=resolve_device(device)))
+        if threads is not None:
+            config = replace(config, loop=replace(config.loop, threads=threads))
     else:
         env_id(env)
         config = HERConfig(
@@ -69,6 +74,7 @@ def expert_train(
                             n_envs=n_envs, workers=workers, test_episodes=test_episodes,
                             seed=seed, buffer_episodes=buffer_episodes,
                             snapshot_every=snapshot_every, device=resolve_device(device),
+                            threads=threads or 0,
                             ddpg=DDPGConfig(matmul_dtype=matmul_dtype, norm_clip=norm_clip)),
             rollouts_per_cycle=rollouts, updates_per_cycle=updates, batch_size=batch_size)
     cycles_per_epoch, env = config.loop.cycles_per_epoch, config.loop.task

@@ -111,6 +111,9 @@ def train(
     device: Optional[str] = _opt(
         "auto, cpu or cuda[:N]: where the networks and updates run (default cpu; auto: a GPU "
         "when torch sees one). With --resume, continues the run there.", "--device"),
+    threads: Optional[int] = _opt(
+        "torch CPU threads for the updates (0, default: as many as the cores other processes "
+        "leave free, re-measured as it runs; the numbers do not depend on it).", "--threads"),
     until_success: Optional[float] = _opt(
         "Stop once the monitor's success EWMA is >= this for --patience epochs in a row (0: "
         "off). Default for `dgail train` without --epochs or --preset: 0.95.", "--until-success"),
@@ -140,15 +143,17 @@ def train(
 
     from dgail.device import resolve_device
 
-    if resume is not None:  # the run's own config; --epochs (a new total) and --device apply
+    if resume is not None:  # the run's own config; --epochs (a new total), --device, --threads
         method, config, saved_demos = resume_plan(resume, epochs)
         if demos is None and saved_demos:
             demos = Path(saved_demos)
-        if device is not None:
-            from dataclasses import replace
+        from dataclasses import replace
 
+        if device is not None:
             config = replace(config, loop=replace(
                 config.loop, device=resolve_device(device, cuda_ok=method != "sgail")))
+        if threads is not None:
+            config = replace(config, loop=replace(config.loop, threads=threads))
     else:
         options = {k: str(v) if isinstance(v, Path) else v for k, v in ctx.params.items()
                    if k not in ("method", "demos", "env", "out", "run_dir", "resume", "preset")}

@@ -180,8 +180,8 @@ class Discriminator:
         with torch.no_grad():
             d_demo, d_gen = torch.sigmoid(demo_logit), torch.sigmoid(gen_logit)
             accuracy = 0.5 * ((d_demo > 0.5).float().mean() + (d_gen < 0.5).float().mean())
-        return {"disc/loss": loss.item(), "disc/d_demo": d_demo.mean().item(),
-                "disc/d_gen": d_gen.mean().item(), "disc/accuracy": accuracy.item()}
+        return {"disc/loss": loss.detach(), "disc/d_demo": d_demo.mean(),
+                "disc/d_gen": d_gen.mean(), "disc/accuracy": accuracy}
 
     def draw_noise(self, rng: np.random.Generator, rows: int
                    ) -> tuple[torch.Tensor, torch.Tensor] | None:

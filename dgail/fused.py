@@ -153,7 +153,7 @@ class CompiledDDPG:
                         batch["action"], batch["reward"], float(a.config.gamma), float(lo),
                         float(hi), float(a.spec.max_action), self.action_l2,
                         a.config.matmul_dtype)
-        loss_c, q, r, loss_a, l2 = (t.item() for t in out)
+        loss_c, q, r, loss_a, l2 = out
         metrics = {"loss/critic": loss_c, "q/mean": q, "reward/mean": r, "loss/actor": loss_a}
         if self.action_l2:
             metrics["loss/action_l2"] = l2
@@ -277,8 +277,7 @@ class CompiledDGAIL:
         metrics = {}
         if d_out:
             metrics.update(zip(("disc/loss", "disc/d_demo", "disc/d_gen", "disc/accuracy"),
-                               (v.item() for v in d_out)))
-        metrics.update(zip(("loss/critic", "q/mean", "reward/mean", "loss/actor"),
-                           (v.item() for v in core)))
-        metrics.update({k: v.item() for k, v in terms.items()})
+                               d_out))
+        metrics.update(zip(("loss/critic", "q/mean", "reward/mean", "loss/actor"), core))
+        metrics.update(terms)
         return metrics

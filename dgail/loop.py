@@ -27,6 +27,7 @@ from dgail.nets import flush_denormals
 from dgail.offpolicy import DDPG, DDPGConfig
 from dgail.replay import EpisodeReplay, demo_replay
 from dgail.symmetry import draw_angles, rotate_transitions
+from dgail.threads import ThreadGovernor
 from dgail.runs import RunDir, fork_run, new_run_dir, restore_rng, rng_state, write_json
 
 
@@ -77,6 +78,10 @@ class LoopConfig:
     device: str = "cpu"
     """Where the networks, optimisers and update batches live ('cpu', 'cuda', 'cuda:N';
     dgail.device); rollouts and normalisers stay on the CPU."""
+    threads: int = 0
+    """torch's CPU threads for the updates: 0 = as many as the cores other processes leave free,
+    re-measured every few seconds (dgail.threads: two jobs on a small machine share it instead
+    of stalling each other); N = always N. The numbers do not depend on it."""
     until_success: float | None = None
     """Stop early once the monitor's success EWMA (eq. 17) has been >= this for `patience`
     epochs in a row (None: run all `epochs`). The reason is printed and kept in config.json
@@ -95,7 +100,7 @@ class LoopConfig:
     def __post_init__(self):
         at_least = {"epochs": 1, "cycles_per_epoch": 1, "n_envs": 1, "test_episodes": 1,
                     "buffer_episodes": 1, "workers": 0, "seed": 0, "snapshot_every": 0,
-                    "patience": 1}
+                    "patience": 1, "threads": 0}
         for name, low in at_least.items():
             if getattr(self, name) < low:
                 raise DgailError(f"{name} must be >= {low}, not {getattr(self, name)}")
@@ -153,6 +158,7 @@ class Trainer:
         self.best_success = -1.0
         self._new_episodes: list[dict[str, np.ndarray]] = []
         self.venv: VecEnv | None = None
+        self.governor = ThreadGovernor(loop.threads)
         if loop.val_demos is not None:  # read and checked before anything is trained
             from dgail.data import load_demos
 
@@ -277,6 +283,7 @@ class Trainer:
             write_json(self.run.config_path, doc)
         self.venv = None
         try:
+            self.governor.start()
             pre_metrics: dict[str, float] = {}
             if self.epoch == 0:  # before the envs start: pretraining needs none
                 start = time.perf_counter()
@@ -292,6 +299,7 @@ class Trainer:
                 start = time.perf_counter()
                 cycle_metrics = []
                 for c in range(loop.cycles_per_epoch):
+                    self.governor.poll()
                     cycle_metrics.append(self.cycle())
                     callbacks.on_cycle(self.epoch, c)
                 row = {"epoch": self.epoch, "episodes": self.episodes,
@@ -321,6 +329,7 @@ class Trainer:
                 if self._reached_target():
                     break
         finally:
+            self.governor.stop()
             if self.venv is not None:
                 self.venv.close()
             self.run.close()
@@ -413,10 +422,18 @@ class Trainer:
             self.replay.store(chunk)
 
 
-def mean_metrics(rows: list[dict[str, float]], prefix: str = "") -> dict[str, float]:
-    """Per key, the mean over the rows that have it (keys sorted, optionally prefixed)."""
-    keys = {k for r in rows for k in r}
-    return {prefix + k: float(np.mean([r[k] for r in rows if k in r])) for k in sorted(keys)}
+def mean_metrics(rows: list[dict], prefix: str = "") -> dict[str, float]:
+    """Per key, the mean over the rows that have it (keys sorted, optionally prefixed). Values
+    may be floats or 0-dim tensors (offpolicy.Metrics); the tensors' means are computed where
+    they live and read back in one transfer, the cycle's only wait for a GPU."""
+    keys = sorted({k for r in rows for k in r})
+    values = {k: [r[k] for r in rows if k in r] for k in keys}
+    out = {k: float(np.mean(v)) for k, v in values.items() if not torch.is_tensor(v[0])}
+    tensor_keys = [k for k in keys if k not in out]
+    if tensor_keys:
+        means = torch.stack([torch.stack(values[k]).double().mean() for k in tensor_keys])
+        out.update(zip(tensor_keys, means.tolist()))
+    return {prefix + k: out[k] for k in keys}
 
 
 def _concat(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:

@@ -72,6 +72,7 @@ LOOP_OPTIONS = {
     "buffer_episodes": "loop.buffer_episodes", "workers": "loop.workers",
     "snapshot_every": "loop.snapshot_every", "val_demos": "loop.val_demos",
     "until_success": "loop.until_success", "patience": "loop.patience", "device": "loop.device",
+    "threads": "loop.threads",
 }
 DDPG_OPTIONS = {"polyak": "loop.ddpg.polyak", "matmul_dtype": "loop.ddpg.matmul_dtype",
                 "compile_updates": "loop.ddpg.compile_updates",

@@ -26,7 +26,10 @@ from dgail.normalizer import INPUT_FRAMES, InputPipeline, Normalizer
 
 Batch = dict[str, torch.Tensor]
 RewardFn = Callable[["DDPG", Batch, torch.Tensor], torch.Tensor]
-ActorTerm = Callable[["DDPG", Batch, torch.Tensor], tuple[torch.Tensor, dict[str, float]]]
+Metrics = dict[str, "torch.Tensor | float"]
+"""An update's metrics: detached 0-dim tensors on the agent's device (or floats), read on the
+host once per cycle (loop.mean_metrics), so that an update never waits for a GPU."""
+ActorTerm = Callable[["DDPG", Batch, torch.Tensor], tuple[torch.Tensor, Metrics]]
 
 
 @dataclass(frozen=True)
@@ -109,7 +112,7 @@ def action_l2_term(weight: float) -> ActorTerm:
 
     def term(agent: "DDPG", batch: Batch, pi: torch.Tensor):
         loss = weight * (pi / agent.spec.max_action).pow(2).mean()
-        return loss, {"loss/action_l2": loss.item()}
+        return loss, {"loss/action_l2": loss.detach()}
 
     return term
 
@@ -152,14 +155,20 @@ def action_error(pi: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
     return (pi.float() - action).pow(2).sum(-1)
 
 
-def bc_term(weight: float, q_filter: bool = True) -> ActorTerm:
-    """Behaviour cloning on the batch's demonstration rows (`is_demo`), optionally with the
-    Q-filter of Nair et al. (2018): weight * mean_demo ||mu(s) - a||^2 * [Q(s, a) > Q(s, mu(s))]."""
+def bc_term(weight: float, q_filter: bool = True,
+            demo_rows: Callable[[], int] | None = None) -> ActorTerm:
+    """Behaviour cloning on the batch's demonstration rows, optionally with the Q-filter of Nair
+    et al. (2018): weight * mean_demo ||mu(s) - a||^2 * [Q(s, a) > Q(s, mu(s))]. With
+    `demo_rows` the demonstrations are the batch's last `demo_rows()` rows (a slice: nothing
+    waits for a GPU); without, the rows where `is_demo` is set."""
 
     def term(agent: "DDPG", batch: Batch, pi: torch.Tensor):
-        demo = batch["is_demo"] > 0.5
-        if not demo.any():
-            return torch.zeros((), device=pi.device), {}
+        if demo_rows is not None:
+            demo = slice(len(pi) - demo_rows(), None)
+        else:
+            demo = batch["is_demo"] > 0.5
+            if not demo.any():
+                return torch.zeros((), device=pi.device), {}
         error = action_error(pi[demo], batch["action"][demo])
         keep = torch.ones_like(error)
         if q_filter:
@@ -167,7 +176,7 @@ def bc_term(weight: float, q_filter: bool = True) -> ActorTerm:
                 x, a = batch["x"][demo], batch["action"][demo]
                 keep = (agent.critic(x, a) > agent.critic(x, pi[demo])).float()
         loss = weight * (error * keep).mean()
-        return loss, {"loss/bc": loss.item(), "bc/q_filter_pass": keep.mean().item()}
+        return loss, {"loss/bc": loss.detach(), "bc/q_filter_pass": keep.mean()}
 
     return term
 
@@ -246,10 +255,10 @@ class DDPG:
 
     def update(self, batch: Batch, reward_fn: RewardFn = env_reward,
                actor_terms: Sequence[ActorTerm] = (), q_weight: float = 1.0,
-               actor_rows: torch.Tensor | None = None) -> dict[str, float]:
+               actor_rows: torch.Tensor | slice | None = None) -> Metrics:
         """One critic and one actor step, the reward from `reward_fn(agent, batch, mu(s))`.
-        `actor_rows` (bool mask) restricts the actor loss to some rows of the batch (e.g.
-        exploration samples only)."""
+        `actor_rows` (a slice, or a bool mask) restricts the actor loss to some rows of the
+        batch (e.g. exploration samples only)."""
         pi = self.policy_actions(batch)
         with torch.no_grad(), self.autocast():
             reward = reward_fn(self, batch, pi.detach()).float()
@@ -263,7 +272,7 @@ class DDPG:
         with self.autocast():
             return self.actor(batch["x"])
 
-    def critic_step(self, batch: Batch, reward: torch.Tensor) -> dict[str, float]:
+    def critic_step(self, batch: Batch, reward: torch.Tensor) -> Metrics:
         """One critic step on the TD targets r + gamma Q'(s', mu'(s')), clipped to the
         return's range."""
         lo, hi = self.config.resolved_target_clip()
@@ -276,12 +285,12 @@ class DDPG:
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
         self.critic_opt.step()
-        return {"loss/critic": critic_loss.item(), "q/mean": q.detach().mean().item(),
-                "reward/mean": reward.mean().item()}
+        return {"loss/critic": critic_loss.detach(), "q/mean": q.detach().mean(),
+                "reward/mean": reward.mean()}
 
     def actor_step(self, batch: Batch, pi: torch.Tensor, actor_terms: Sequence[ActorTerm] = (),
                    q_weight: float = 1.0,
-                   actor_rows: torch.Tensor | None = None) -> dict[str, float]:
+                   actor_rows: torch.Tensor | slice | None = None) -> Metrics:
         """One actor step on -q_weight * Q(s, mu(s)) plus the extra terms, over `actor_rows`
         of the batch (all rows if None); `pi` is policy_actions(batch)."""
         if actor_rows is not None:
@@ -296,19 +305,19 @@ class DDPG:
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
         self.actor_opt.step()
-        metrics["loss/actor"] = actor_loss.item()
+        metrics["loss/actor"] = actor_loss.detach()
         return metrics
 
-    def bc_step(self, batch: Batch) -> float:
+    def bc_step(self, batch: Batch) -> torch.Tensor:
         """One actor step of plain behaviour cloning, mean ||mu(s) - a||^2 (pretraining on
-        demonstrations; no critic, no reward)."""
+        demonstrations; no critic, no reward); returns the loss, detached."""
         with self.autocast():
             pi = self.actor(batch["x"])
         loss = action_error(pi, batch["action"]).mean()
         self.actor_opt.zero_grad(set_to_none=True)
         loss.backward()
         self.actor_opt.step()
-        return loss.item()
+        return loss.detach()
 
     @torch.no_grad()
     def sync_targets(self) -> None:

@@ -30,7 +30,7 @@ def _compare(ref_metrics, fused_metrics, ref_state, fused_state):
     for ref, fused in zip(ref_metrics, fused_metrics):
         assert ref.keys() == fused.keys()
         for key in ref:
-            assert fused[key] == pytest.approx(ref[key], rel=1e-4, abs=1e-6), key
+            assert float(fused[key]) == pytest.approx(float(ref[key]), rel=1e-4, abs=1e-6), key
     assert ref_state.keys() == fused_state.keys()
     for key in ref_state:
         moment = key.startswith("opt.")
@@ -135,7 +135,7 @@ def test_compiled_bfloat16_iterations_match_the_eager_autocast_reference(tmp_pat
                                   for k, v in net.state_dict().items()}))
     for ref_m, fused_m in zip(results[0][0], results[1][0]):
         for key in ref_m:
-            assert fused_m[key] == pytest.approx(ref_m[key], rel=5e-2, abs=1e-3), key
+            assert float(fused_m[key]) == pytest.approx(float(ref_m[key]), rel=5e-2, abs=1e-3), key
     for key, value in results[0][1].items():
         diff = (results[1][1][key] - value).abs()
         assert diff.max() <= 4 * 1e-3, key

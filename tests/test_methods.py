@@ -90,7 +90,7 @@ def test_ddpg_gail_has_no_im_or_action_loss_and_no_demos_in_the_actor_loss(tmp_p
 
     def actor_step(self, batch, pi, actor_terms, q_weight, actor_rows):
         metrics = real(self, batch, pi, actor_terms, q_weight, actor_rows)
-        seen.append((len(batch["x"]), int(actor_rows.sum()), metrics))
+        seen.append((len(batch["x"]), len(batch["x"][actor_rows]), metrics))
         return metrics
 
     monkeypatch.setattr(DDPG, "actor_step", actor_step)

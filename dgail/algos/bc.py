@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
+import torch
 
 from dgail.configs import check_probability
 from dgail.data import Demos
@@ -64,4 +64,4 @@ class BC(Trainer):
                  for _ in range(n)]
         batches = split_batch(self.agent.to_batch(self.gather_demos(draws)), n)
         losses = [self.agent.bc_step(batch) for batch in batches]
-        return {"train/loss/bc": float(np.mean(losses))}
+        return {"train/loss/bc": torch.stack(losses).mean().item()}

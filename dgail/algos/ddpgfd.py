@@ -63,7 +63,8 @@ class DDPGfD(DDPGHER):
             if self.loop.ddpg.compile_updates:
                 raise DgailError("--compile does not run DDPGfD's BC term: drop --compile or "
                                  "--bc-weight")
-            self.actor_terms = [*self.actor_terms, bc_term(config.bc_weight, config.q_filter)]
+            self.actor_terms = [*self.actor_terms, bc_term(config.bc_weight, config.q_filter,
+                                                           demo_rows=lambda: self.demo_batch)]
 
     def sample_batch(self, n: int = 1) -> dict[str, np.ndarray]:
         """n batches, each batch_size exploration rows then demo_batch demonstration rows."""

@@ -142,12 +142,14 @@ class DGAIL(Trainer):
         self.disc = Discriminator(self.spec, config.disc, seed=self.loop.seed,
                                   device=self.agent.device)
         self.demo_batch = max(1, int(round(config.batch_size * config.demo_ratio)))
+        self.demo_rows = self.demo_batch  # the demonstration rows of the batch `learn` is on
         self.actor_terms = [self._im_loss, self._action_loss]
         if config.bc_weight > 0:
             if not config.actor_on_demos:
                 raise DgailError("bc_weight needs the actor loss on demonstration rows "
                                  "(actor_on_demos)")
-            self.actor_terms.append(bc_term(config.bc_weight, config.bc_q_filter))
+            self.actor_terms.append(bc_term(config.bc_weight, config.bc_q_filter,
+                                            demo_rows=lambda: self.demo_rows))
         self.compiled = None
         if self.loop.ddpg.compile_updates:
             from dgail.fused import CompiledDGAIL
@@ -196,6 +198,7 @@ class DGAIL(Trainer):
             metrics = self.disc.update(demo["x"], demo["action"], gen["x"], gen_action,
                                        agent.autocast(), self.rng)
         batch = {k: torch.cat([gen[k], demo[k]]) for k in ("x", "x_next", "action")}
+        self.demo_rows = len(demo["x"])
         device = gen["x"].device
         batch["is_demo"] = torch.cat([torch.zeros(len(gen["x"]), device=device),
                                       torch.ones(len(demo["x"]), device=device)])
@@ -208,10 +211,7 @@ class DGAIL(Trainer):
         metrics.update(agent.critic_step(batch, reward))
         # 3. the actor, eq. (16): -zeta1 Q(s, mu(s)) - zeta2 log D(s, mu(s)) + zeta3 ||mu(s) -
         #    mean mu||^2 (+ the BC term), on the exploration half (or both halves)
-        rows = None
-        if not cfg.actor_on_demos:
-            rows = torch.zeros(len(batch["x"]), dtype=torch.bool, device=device)
-            rows[: len(gen["x"])] = True
+        rows = None if cfg.actor_on_demos else slice(0, len(gen["x"]))
         metrics.update(agent.actor_step(batch, pi, self.actor_terms, cfg.zeta1, rows))
         return metrics
 
@@ -220,14 +220,17 @@ class DGAIL(Trainer):
         """The IM loss zeta2 * mean(-log D(s, mu(s))) over the `im_rows` of the actor rows."""
         if self.config.zeta2 == 0:
             return torch.zeros((), device=pi.device), {}
-        x = batch["x"]
-        if self.config.im_rows != "all":
-            keep = (batch["is_demo"] > 0.5) == (self.config.im_rows == "demos")
-            if not keep.any():
-                return torch.zeros((), device=pi.device), {}
+        x, cfg = batch["x"], self.config
+        if cfg.im_rows != "all":
+            # the actor rows are the exploration rows, then (actor_on_demos) the demo_batch
+            # demonstration rows: slices, not masks, so that nothing waits for a GPU
+            n_gen = len(x) - self.demo_rows if cfg.actor_on_demos else len(x)
+            keep = slice(n_gen, None) if cfg.im_rows == "demos" else slice(0, n_gen)
             x, pi = x[keep], pi[keep]
-        loss = self.config.zeta2 * self.disc.neg_log_d(x, pi).mean()
-        return loss, {"loss/im": loss.item()}
+            if len(x) == 0:
+                return torch.zeros((), device=pi.device), {}
+        loss = cfg.zeta2 * self.disc.neg_log_d(x, pi).mean()
+        return loss, {"loss/im": loss.detach()}
 
     def _action_loss(self, agent, batch, pi):
         """The action loss zeta3 * mean ||mu(s) - mean mu||^2 (or around the stored actions' mean)."""
@@ -235,7 +238,7 @@ class DGAIL(Trainer):
             return torch.zeros((), device=pi.device), {}
         mean = pi.mean(0) if self.config.action_loss_mean == "policy" else batch["action"].mean(0)
         loss = self.config.zeta3 * (pi - mean).pow(2).sum(-1).mean()
-        return loss, {"loss/action": loss.item()}
+        return loss, {"loss/action": loss.detach()}
 
     # ------------------------------------------------------------------ before the first epoch
     def pretrain(self, callbacks):
@@ -244,14 +247,15 @@ class DGAIL(Trainer):
             return {}
         losses = []
         for step in range(1, steps + 1):
+            self.governor.poll()
             demo = self.agent.to_batch(self.gather_demos(self.demo_buffer.draw(
                 self.config.batch_size, self.rng, self.config.demo_relabel)))
             losses.append(self.agent.bc_step(demo))
             if step % 250 == 0 or step == steps:
                 callbacks.on_pretrain(step, steps)
         self.agent.sync_targets()
-        tail = losses[-100:]
-        return {"pretrain/steps": float(steps), "pretrain/bc_loss": sum(tail) / len(tail)}
+        tail = torch.stack(losses[-100:]).mean().item()
+        return {"pretrain/steps": float(steps), "pretrain/bc_loss": tail}
 
     # ------------------------------------------------------------------ checkpoint extras
     def extra_state(self):

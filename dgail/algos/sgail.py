@@ -26,7 +26,7 @@ from dgail.nets import HIDDEN, Actor
 from dgail.normalizer import InputPipeline
 from dgail.offpolicy import DDPGConfig
 from dgail.replay import demo_replay
-from dgail.loop import LoopConfig, Trainer
+from dgail.loop import LoopConfig, Trainer, mean_metrics
 
 
 @dataclass(frozen=True)
@@ -215,8 +215,7 @@ class SGAIL(Trainer):
                 torch.as_tensor(gen_x[pick], dtype=torch.float32),
                 torch.as_tensor(gen_a[pick], dtype=torch.float32),
                 rng=self.rng))
-        self._disc_metrics = {k: float(np.mean([r[k] for r in rows])) for k in rows[0]} \
-            if rows else {}
+        self._disc_metrics = mean_metrics(rows)
 
     def cycle(self) -> dict[str, float]:
         from stable_baselines3.common.callbacks import BaseCallback

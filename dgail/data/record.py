@@ -93,11 +93,12 @@ def record_demos(config: RecordConfig, out: str | Path, force: bool = False, res
     rng = np.random.default_rng([config.seed, attempted])
     if keyboard is not None:  # its reaction delays drawn from this recording's seed
         policy = keyboard.KeyboardDemonstrator(config.task, seed=config.seed + attempted)
-    act = policy  # the deterministic expert runs inside the env workers
-    if config.noise > 0:
-        def act(obs, goal):
-            a = policy.act(obs, goal)
-            return np.clip(a + config.noise * rng.standard_normal(a.shape), -1, 1).astype(np.float32)
+    def noisy(obs, goal):
+        a = policy.act(obs, goal)
+        return np.clip(a + config.noise * rng.standard_normal(a.shape), -1, 1).astype(np.float32)
+
+    # the deterministic expert runs inside the env workers
+    act = noisy if config.noise > 0 else policy
     on_batch(kept, attempted, successes)
     renderer = FramePool(config.task, config.cameras, config.image_size, config.workers) \
         if config.cameras and kept < config.n else None
