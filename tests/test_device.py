@@ -56,16 +56,24 @@ def test_train_records_the_device_and_a_resume_may_change_it(tmp_path, demo_file
 
 @pytest.fixture
 def meta_checks(monkeypatch):
-    """Run updates on torch's 'meta' device: shapes only, and any operation that mixes a meta
-    tensor with a CPU one (a tensor made without the run's device) raises. Numbers read from
-    meta tensors (metrics, masks) are stand-ins."""
-    import torch.fx.experimental._config as fx_config
+    """Run updates on torch's 'meta' device: shapes only. Any operation that mixes a meta tensor
+    with a CPU one (a tensor made without the run's device) raises, and so does anything that
+    would make the host wait for a GPU within an update: reading a number (.item(), bool(),
+    .tolist()) or indexing by a boolean mask (its size depends on the data)."""
 
-    item, as_bool = torch.Tensor.item, torch.Tensor.__bool__
-    monkeypatch.setattr(torch.Tensor, "item", lambda t: 0.0 if t.is_meta else item(t))
-    monkeypatch.setattr(torch.Tensor, "__bool__", lambda t: True if t.is_meta else as_bool(t))
-    with fx_config.patch(meta_nonzero_assume_all_nonzero=True):  # boolean masks on meta
-        yield
+    def no_sync(name):
+        real = getattr(torch.Tensor, name)
+
+        def guarded(t, *args, **kwargs):
+            if t.is_meta:
+                raise AssertionError(f"Tensor.{name} in an update: a host sync on a GPU")
+            return real(t, *args, **kwargs)
+
+        monkeypatch.setattr(torch.Tensor, name, guarded)
+
+    for name in ("item", "__bool__", "tolist"):
+        no_sync(name)
+    yield
 
 
 def _fill(trainer, demo_file):
@@ -80,8 +88,8 @@ def _fill(trainer, demo_file):
      "disc_gen_action": "policy", "log_eps": 1e-8},  # the paper's eq. (16) and its readings
     {"disc_input_noise": 0.3, "reward_form": "logit-std", "grad_penalty": 1.0},
 ])
-def test_dgail_iterations_keep_every_tensor_on_the_runs_device(options, tmp_path, demo_file,
-                                                               meta_checks):
+def test_dgail_iterations_keep_every_tensor_on_the_device_and_never_wait_for_it(
+        options, tmp_path, demo_file, meta_checks):
     from dgail.algos.dgail import DGAIL
 
     config = build_config("dgail", "push", {**TINY, **options, "device": "meta"},
@@ -102,8 +110,8 @@ def test_dgail_iterations_keep_every_tensor_on_the_runs_device(options, tmp_path
 
 
 @pytest.mark.parametrize("method", ["ddpg-her", "ddpgfd"])
-def test_her_updates_keep_every_tensor_on_the_runs_device(method, tmp_path, demo_file,
-                                                          meta_checks):
+def test_her_updates_keep_every_tensor_on_the_device_and_never_wait_for_it(
+        method, tmp_path, demo_file, meta_checks):
     from dgail.methods import get_method
 
     config = build_config(method, "push", {**TINY, "device": "meta", "updates": 2}, demos="x")
