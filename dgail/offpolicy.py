@@ -155,20 +155,13 @@ def action_error(pi: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
     return (pi.float() - action).pow(2).sum(-1)
 
 
-def bc_term(weight: float, q_filter: bool = True,
-            demo_rows: Callable[[], int] | None = None) -> ActorTerm:
-    """Behaviour cloning on the batch's demonstration rows, optionally with the Q-filter of Nair
-    et al. (2018): weight * mean_demo ||mu(s) - a||^2 * [Q(s, a) > Q(s, mu(s))]. With
-    `demo_rows` the demonstrations are the batch's last `demo_rows()` rows (a slice: nothing
-    waits for a GPU); without, the rows where `is_demo` is set."""
+def bc_term(weight: float, q_filter: bool, demo_rows: Callable[[], int]) -> ActorTerm:
+    """Behaviour cloning on the batch's demonstration rows, its last `demo_rows()` rows (a slice:
+    nothing waits for a GPU), optionally with the Q-filter of Nair et al. (2018):
+    weight * mean_demo ||mu(s) - a||^2 * [Q(s, a) > Q(s, mu(s))]."""
 
     def term(agent: "DDPG", batch: Batch, pi: torch.Tensor):
-        if demo_rows is not None:
-            demo = slice(len(pi) - demo_rows(), None)
-        else:
-            demo = batch["is_demo"] > 0.5
-            if not demo.any():
-                return torch.zeros((), device=pi.device), {}
+        demo = slice(len(pi) - demo_rows(), None)
         error = action_error(pi[demo], batch["action"][demo])
         keep = torch.ones_like(error)
         if q_filter:

@@ -199,9 +199,6 @@ class DGAIL(Trainer):
                                        agent.autocast(), self.rng)
         batch = {k: torch.cat([gen[k], demo[k]]) for k in ("x", "x_next", "action")}
         self.demo_rows = len(demo["x"])
-        device = gen["x"].device
-        batch["is_demo"] = torch.cat([torch.zeros(len(gen["x"]), device=device),
-                                      torch.ones(len(demo["x"]), device=device)])
         # 2. the critic, eqs. (13)-(15), on both halves: r = D(s|g, mu(s|g)) from the current
         #    D, never stored (or D(s|g, a) of the replayed pair)
         pi = agent.policy_actions(batch)
