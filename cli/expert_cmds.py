@@ -44,6 +44,10 @@ def expert_train(
     threads: Optional[int] = typer.Option(
         None, "--threads", help="torch CPU threads (0: as many as the cores other processes leave "
                              "free, re-measured as it runs)."),
+    until_success: Optional[float] = typer.Option(
+        None, "--until-success", help="Stop once the monitor's success EWMA is >= this for "
+                                      "--patience epochs in a row (default: off)."),
+    patience: int = typer.Option(3, help="Epochs in a row for --until-success."),
     out: Path = typer.Option(Path("runs"), help="Root for new run directories."),
     run_dir: Optional[Path] = typer.Option(None, "--run-dir", help="Exact run directory to create."),
     resume: Optional[Path] = typer.Option(None, help="Continue the run in this directory."),
@@ -74,7 +78,8 @@ def expert_train(
                             n_envs=n_envs, workers=workers, test_episodes=test_episodes,
                             seed=seed, buffer_episodes=buffer_episodes,
                             snapshot_every=snapshot_every, device=resolve_device(device),
-                            threads=threads or 0,
+                            threads=threads or 0, until_success=until_success or None,
+                            patience=patience,
                             ddpg=DDPGConfig(matmul_dtype=matmul_dtype, norm_clip=norm_clip)),
             rollouts_per_cycle=rollouts, updates_per_cycle=updates, batch_size=batch_size)
     cycles_per_epoch, env = config.loop.cycles_per_epoch, config.loop.task

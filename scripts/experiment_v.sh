@@ -29,32 +29,41 @@ record demos/expert.h5 --n 100
 record demos/noise0.3.h5 --n 100 --noise 0.3
 record demos/keyboard.h5 --n 100 --expert keyboard
 
-# the weaker expert: an expert training with every epoch's policy kept; the first snapshot whose
-# monitor success is in [0.5, 0.7] (metrics.csv row r -> checkpoints/epoch-r.safetensors)
-if [ ! -f weak-expert/metrics.csv ] || [ "$(wc -l < weak-expert/metrics.csv)" -le 75 ]; then
+# the weaker expert: an expert training with every epoch's policy kept, stopped once its monitor
+# EWMA passes 0.5 (by then its raw success has passed 0.7); the first snapshot whose monitor success
+# is in [0.5, 0.7] (metrics.csv row r -> checkpoints/epoch-r.safetensors)
+pick_weak() {
+  python3 - <<'EOF'
+import csv, os
+path = "weak-expert/metrics.csv"
+rows = list(csv.DictReader(open(path))) if os.path.exists(path) else []
+pick = [i for i, r in enumerate(rows) if 0.5 <= float(r["eval/success_rate"]) <= 0.7]
+if pick:
+    print(f"weak-expert/checkpoints/epoch-{pick[0]:04d}.safetensors")
+EOF
+}
+weak=$(pick_weak)
+if [ -z "$weak" ]; then
   if [ -d weak-expert ]; then
     $dgail expert train --resume weak-expert
   else
-    $dgail expert train --env push --epochs 75 --snapshot-every 1 --seed 0 --run-dir weak-expert
+    $dgail expert train --env push --epochs 75 --snapshot-every 1 --seed 0 \
+      --until-success 0.5 --patience 1 --run-dir weak-expert
   fi
+  weak=$(pick_weak)
 fi
-weak=$(python3 - <<'EOF'
-import csv
-rows = list(csv.DictReader(open("weak-expert/metrics.csv")))
-pick = [i for i, r in enumerate(rows) if 0.5 <= float(r["eval/success_rate"]) <= 0.7]
-if not pick:
-    raise SystemExit("no epoch of weak-expert/ has a monitor success in [0.5, 0.7]")
-print(f"weak-expert/checkpoints/epoch-{pick[0]:04d}.safetensors")
-EOF
-)
+[ -n "$weak" ] || { echo "no epoch of weak-expert/ has a monitor success in [0.5, 0.7]" >&2; exit 1; }
 echo "weaker expert: $weak"
 record demos/weak-all.h5 --n 250 --expert "$weak"
 [ -f demos/weak-success.h5 ] || $dgail demos filter demos/weak-all.h5 --success-only \
   --out demos/weak-success.h5
 
-for kind in expert noise0.3 weak-all weak-success keyboard; do
-  common=(--tasks push --seeds 0,1 --num-demos 100 --demos "demos/$kind.h5" --heldout 500
-          --parallel "$parallel" --out "runs/$kind")
-  $dgail sweep --methods bc --epochs 10 "${common[@]}"
-  $dgail sweep --methods dgail,ddpgfd --epochs 40 "${common[@]}"
+# bc (cheap) on every kind first, then dgail, then ddpgfd: a partial experiment has whole columns
+kinds=(expert noise0.3 weak-all weak-success keyboard)
+for method in bc dgail ddpgfd; do
+  epochs=40; [ "$method" = bc ] && epochs=10
+  for kind in "${kinds[@]}"; do
+    $dgail sweep --methods "$method" --epochs "$epochs" --tasks push --seeds 0,1 --num-demos 100 \
+      --demos "demos/$kind.h5" --heldout 500 --parallel "$parallel" --out "runs/$kind"
+  done
 done

@@ -139,3 +139,21 @@ def test_fork_continues_a_copy_with_the_changed_learning_rates(tmp_path, cli):
     assert result.exit_code == 2 and "not empty" in result.output
     result = cli("fork", run, tmp_path / "f2", "--epochs", "1")
     assert result.exit_code == 2 and "starts at epoch 1" in result.output
+
+
+def test_until_success_stops_the_expert_and_says_why(tmp_path, cli, monkeypatch):
+    """`dgail expert train --until-success T --patience 1` ends after the first epoch whose
+    monitor EWMA is >= T and records why in config.json (how a weaker expert is kept cheaply)."""
+    from dgail.loop import Trainer
+
+    scores = iter([0.0, 1.0, 1.0, 1.0])
+    real = Trainer.evaluate
+    monkeypatch.setattr(Trainer, "evaluate",
+                        lambda self: {**real(self), "eval/success_rate": next(scores)})
+    run = tmp_path / "weak"
+    result = cli("expert", "train", "--epochs", "4", *TINY, "--until-success", "0.05",
+                 "--patience", "1", "--run-dir", run)
+    assert result.exit_code == 0, result.output
+    assert len(rows(run)) == 2  # epoch 0's EWMA is 0, epoch 1's is 0.1
+    config = json.loads((run / "config.json").read_text())
+    assert config["stopped"]["epoch"] == 1 and config["loop"]["until_success"] == 0.05
