@@ -18,12 +18,15 @@ def report(
     out: Path = typer.Option(Path("report"), help="Output directory."),
 ):
     """Fig. 4 (success per method), Figs. 6-7 (per seed), Fig. 5 (trajectories, from
-    `dgail eval --mse` results in the runs), Tables 1-2 (imitation.md) and a milestone table."""
+    `dgail eval --mse` results in the runs), Tables 1-2 (imitation.md), a milestone table,
+    success against the number of demonstrations (demos.md) and, for runs that learned from
+    different demonstration files, success per kind of demonstrations (demos_quality.md)."""
     from dgail.report import build_report
 
     written = build_report(runs, out)
     milestones = out / "milestones.md"
     console.print(milestones.read_text())
-    if (out / "imitation.md").is_file():
-        console.print((out / "imitation.md").read_text())
+    for table in ("imitation.md", "demos_quality.md"):
+        if (out / table).is_file():
+            console.print((out / table).read_text())
     console.print("wrote " + ", ".join(str(p) for p in written))

@@ -84,7 +84,8 @@ def sweep(
         for task in task_list:
             if demos is not None:
                 load_demos(demos, task=task)  # checked once here, not in every job
-                demo_paths[task] = str(demos)
+                # absolute, so each run's config.json finds it from anywhere (--resume)
+                demo_paths[task] = str(demos.resolve() if demos.exists() else demos)
             else:
                 demo_paths[task] = str(builtin_demos(console, task))
 

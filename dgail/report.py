@@ -466,14 +466,19 @@ def demos_points(infos: list[RunInfo]) -> dict[tuple[str, str], dict[int, list[t
     """Experiment IV's data: per (task, line), number of demos -> (held-out success of the last
     checkpoint, its epoch), one per seed; runs without --num-demos or a held-out result are left
     out. A line is a run's label, or '<method> (its defaults)' for the runs at their method's
-    defaults for their N (those count on both)."""
+    defaults for their N (those count on both); where a task's runs learned from several
+    demonstration files, each line '... on <file>' (report_quality tabulates them)."""
     points: dict[tuple[str, str], dict[int, list[tuple]]] = {}
-    for info in infos:
-        ev = read_heldout_success(info.path) if info.num_demos else None
-        if ev is None:
-            continue
+    scored = [(info, read_heldout_success(info.path)) for info in infos if info.num_demos]
+    scored = [(info, ev) for info, ev in scored if ev is not None]
+    files: dict[str, set] = {}
+    for info, _ in scored:
+        files.setdefault(info.task, set()).add(info.options.get("demos"))
+    for info, ev in scored:
         value = (float(ev["success_rate"]), ev.get("checkpoint_epoch"))
         lines = [info.label] + ([f"{info.method} {DEFAULTS_MARK}"] if info.at_defaults else [])
+        if len(files[info.task]) > 1:  # demonstrations of several kinds: never pooled
+            lines = [f"{line} on {info.options.get('demos')}" for line in lines]
         for line in lines:
             points.setdefault((info.task, line), {}).setdefault(
                 int(info.num_demos), []).append(value)
@@ -616,6 +621,9 @@ def build_report(paths: list[str | Path], out: str | Path, beta: float = 0.9) ->
     if previews:
         (out / "videos.md").write_text(previews)
         written.append(out / "videos.md")
+    from dgail.report_quality import build_quality_report  # Experiment V (it imports this)
+
+    written += build_quality_report(infos, out)
     evals = [(i, e) for i in infos for e in read_imitation_evals(i.path)]
     if evals:
         md, table = imitation_table(evals)

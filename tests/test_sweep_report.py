@@ -262,3 +262,45 @@ def test_a_figure_with_many_runs_puts_its_legend_below_the_axes_and_grows_to_kee
         fig.tight_layout()
         assert ax.get_position().height * fig.get_size_inches()[1] > 2.5  # inches of plot left
         plt.close(fig)
+
+
+def test_experiment_v_tabulates_success_per_kind_of_demonstrations(tmp_path):
+    """Runs at their defaults on the same N but from different demonstration files: demos.md
+    keeps each file's line apart, demos_quality.md has a row per file (with the success of the
+    episodes learned from) and a column per method, and a grouped-bar figure is written."""
+    from dgail.configs import to_dict
+    from dgail.data.hdf5 import write_demos
+    from dgail.envs import VecEnv, rollout, task_seeds
+    from dgail.methods import build_config
+    from dgail.report import build_report
+    from dgail.runs import RunDir
+
+    with VecEnv("push", 3, workers=0) as venv:
+        episodes = rollout(venv, lambda o, g: np.zeros((len(o), 4), np.float32),
+                           task_seeds("record", 0, 3))
+    attrs = {"task": "push", "env_id": "FetchPush-v4"}
+    still = write_demos(tmp_path / "still.h5", episodes, attrs)
+    episodes["is_success"][:2, 10:] = 1.0  # a demonstrator done at step 11 in 2 of 3 episodes
+    good = write_demos(tmp_path / "good.h5", episodes, attrs)
+    scores = {("bc", still, 0): 0.1, ("bc", still, 1): 0.3, ("bc", good, 0): 0.6,
+              ("dgail", good, 0): 0.9}
+    for (method, demos, seed), success in scores.items():
+        cfg = build_config(method, "push", {"num_demos": 3, "seed": seed}, demos=str(demos),
+                           n_demos=3)
+        run = RunDir.create(tmp_path / "runs" / f"{method}-{demos.stem}-s{seed}",
+                            {"method": method, "num_demos": 3, **to_dict(cfg)}, command="x")
+        run.append_metrics({"epoch": 0, "episodes": 100, "eval/success_rate": success,
+                            "time/wall_s": 1.0})
+        (run.path / "eval").mkdir()
+        (run.path / "eval" / "heldout-last-n500-s0.json").write_text(json.dumps(
+            {"episodes": 500, "success_rate": success, "checkpoint_epoch": 0}))
+    out = tmp_path / "report"
+    written = build_report([tmp_path / "runs"], out)
+    assert out / "fig_demos_quality_push_n3.png" in written
+    rows = (out / "demos_quality.md").read_text().splitlines()
+    assert rows[2] == "| demonstrations | their success | bc | dgail |"
+    assert rows[4] == "| good.h5 | 67 % | 60.0 % (60.0-60.0, 1 seed) | 90.0 % (90.0-90.0, 1 seed) |"
+    assert rows[5] == "| still.h5 | 0 % | 20.0 % (10.0-30.0, 2 seeds) | - |"
+    demos_md = (out / "demos.md").read_text()
+    assert "| push | bc (its defaults) on still.h5 | 3 | 2 |" in demos_md
+    assert "| push | bc (its defaults) on good.h5 | 3 | 1 |" in demos_md
