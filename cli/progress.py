@@ -85,7 +85,8 @@ def builtin_demos(console: Console, task: str, num_demos: int | None = None):
     n = DEFAULT_NUM_DEMOS
     if num_demos is not None and num_demos < n and not default_demos_path(task, n).exists():
         n = num_demos
-    console.print(f"demonstrations for {task}: {n} episodes of the builtin expert "
+    first = f"the first {num_demos} of " if num_demos is not None and num_demos < n else ""
+    console.print(f"demonstrations for {task}: {first}{n} episodes of the builtin expert "
                   f"(recorded on first use, then cached)")
     progress = RecordProgress(console, n)
     try:

@@ -75,7 +75,9 @@ def train(
     disc_input_noise: Optional[float] = _opt(
         "Std of Gaussian noise on D's training inputs (normalised s|g and action; 0: off).",
         "--disc-input-noise"),
-    num_demos: Optional[int] = _opt("Use the first N demonstration episodes.", "--num-demos"),
+    num_demos: Optional[int] = _opt("Use the first N demonstration episodes (without --demos: of the "
+                                    "builtin expert's, dgail 1000, the others 10000).",
+                                    "--num-demos"),
     demo_relabel: Optional[float] = _opt(
         "P(a demo pair's goal is replaced by one achieved later in the same demo): expert "
         "relabelling (bc, dgail: 0; ddpgfd: HER's 0.8).", "--demo-relabel"),
@@ -137,8 +139,8 @@ def train(
 ):
     """Learn a task: DGAIL from demonstrations (never the env's reward) or a baseline."""
     from dgail.data import count_episodes, load_demos
-    from dgail.methods import FEW_DEMOS, build_config, few_demo_defaults, get_method
-    from dgail.methods import early_stop, preset_settings, resume_plan
+    from dgail.methods import build_config, few_demo_defaults, few_demos_below, get_method
+    from dgail.methods import default_num_demos, early_stop, preset_settings, resume_plan
     from dgail.methods import train as train_method
 
     from dgail.device import resolve_device
@@ -171,6 +173,8 @@ def train(
             wanted = num_demos
             if wanted is None and preset is not None:
                 wanted = preset_settings(preset, method).get("num_demos")
+            if wanted is None:  # the method's own number, from a cached file of more if any
+                wanted = num_demos = options["num_demos"] = default_num_demos(method)
             demos = builtin_demos(console, env or "push", wanted)
         task = env or (load_demos(demos, max_episodes=1).task if demos is not None else "push")
         if options.get("matmul_dtype") in (None, "auto") and "matmul_dtype" in spec.options:
@@ -182,9 +186,10 @@ def train(
         n_demos = None
         if spec.needs_demos and demos is not None:  # how many episodes it will learn from
             n_demos = num_demos or count_episodes(demos)
-        for key, value in few_demo_defaults(method, n_demos, preset).items():
+        for key, value in few_demo_defaults(method, task, n_demos, preset).items():
             if options.get(key) is None:
-                console.print(f"{n_demos} demonstrations (fewer than {FEW_DEMOS}): "
+                console.print(f"{n_demos} demonstrations (fewer than "
+                              f"{few_demos_below(method, task)}): "
                               f"--{key.replace('_', '-')} {value} (docs/methods.md)")
         config = build_config(method, task, options, demos=str(demos) if demos else None,
                               preset=preset, n_demos=n_demos)

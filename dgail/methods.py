@@ -37,7 +37,18 @@ def early_stop(method: str, preset: str | None, epochs: int | None,
 
 
 DEFAULT_NUM_DEMOS = 10_000
-"""Episodes `dgail train` records from the builtin expert when no --demos is given."""
+"""Episodes `dgail train` records from the builtin expert when no --demos is given, for the
+methods without an entry in METHOD_NUM_DEMOS."""
+METHOD_NUM_DEMOS = {"dgail": 1000}
+"""Per method, the builtin expert's episodes it learns from when no --demos is given. dgail: 1000
+push demonstrations at its defaults for that many (FEW_DEMOS) gave 96.0-97.8 % held-out after 3-6
+epochs (2 seeds; the defaults of 10 000 on 10 000: 97.4-99.0 %), pick-and-place 98-99 %
+(docs/RESULTS.md section 2), and recording 1000 takes about a minute instead of nine."""
+
+
+def default_num_demos(method: str) -> int:
+    """The builtin expert's episodes `method` learns from when no --demos is given."""
+    return METHOD_NUM_DEMOS.get(method, DEFAULT_NUM_DEMOS)
 
 
 def default_demos_path(task: str, n: int = DEFAULT_NUM_DEMOS, seed: int = 0) -> Path:
@@ -149,8 +160,19 @@ DGAIL_TRAIN_DEFAULTS = {"bc_weight": 1000.0, "im_rows": "demos", "target_updates
                         "pretrain_steps": 10_000}
 
 
-FEW_DEMOS = 1000
-"""A method trained on fewer demonstration episodes than this takes its FEW_DEMO_DEFAULTS too."""
+FEW_DEMOS = {"dgail": 1000, ("dgail", "push"): 10_000, "bc": 1000}
+"""A method trained on fewer demonstration episodes than this takes its FEW_DEMO_DEFAULTS too; a
+(method, task) entry wins over the method's. dgail on push: below 10 000, since with 1000 push
+demonstrations the defaults of 10 000 plateau at ~0.91 per epoch (90.6 % held-out) and these
+reach 96.0-97.8 % (docs/RESULTS.md section 2); on pick-and-place 1000 demonstrations keep the
+defaults of 10 000 (98-99 %; these gave 97.0 %)."""
+
+
+def few_demos_below(method: str, task: str) -> int:
+    """The number of demonstrations below which `method` on `task` takes its FEW_DEMO_DEFAULTS."""
+    return FEW_DEMOS.get((method, task), FEW_DEMOS.get(method, 0))
+
+
 FEW_DEMO_DEFAULTS = {
     "dgail": {"reward_form": "logit", "input_frame": "relative", "disc_lr": 2e-4,
               "demo_rotate": "c4"},
@@ -171,10 +193,11 @@ bc: demonstrations turned by random quarter turns about the block's vertical axi
 either task and raised 100 push demonstrations from 55 % to 72 % (docs/RESULTS.md section 6)."""
 
 
-def few_demo_defaults(method: str, n_demos: int | None, preset: str | None = None
+def few_demo_defaults(method: str, task: str, n_demos: int | None, preset: str | None = None
                       ) -> dict[str, Any]:
-    """Option -> value that `dgail train` adds for `method` trained on `n_demos` episodes."""
-    if preset is not None or n_demos is None or n_demos >= FEW_DEMOS:
+    """Option -> value that `dgail train` adds for `method` trained on `n_demos` episodes of
+    `task`."""
+    if preset is not None or n_demos is None or n_demos >= few_demos_below(method, task):
         return {}
     return dict(FEW_DEMO_DEFAULTS.get(method, {}))
 
@@ -317,7 +340,7 @@ def build_config(method: str, task: str, options: dict[str, Any], demos: str | N
                  preset: str | None = None, n_demos: int | None = None):
     """The method's default config for `task` (or its `preset`'s, see PRESETS), with `options`
     (None values ignored) applied on top. `n_demos`, the number of demonstration episodes it
-    will learn from, adds the method's few-demonstration defaults below FEW_DEMOS. An option the
+    will learn from, adds the method's few-demonstration defaults below few_demos_below(method, task). An option the
     method does not have is an error that names the method's options."""
     spec = get_method(method)
     config = _set_path(spec.default_config(), "loop.task", task)
@@ -326,7 +349,7 @@ def build_config(method: str, task: str, options: dict[str, Any], demos: str | N
             config = _set_path(config, path, value)
         config = _set_path(config, "loop.preset", preset)
     given = {k: v for k, v in options.items() if v is not None}
-    given = {**few_demo_defaults(method, n_demos, preset), **given}
+    given = {**few_demo_defaults(method, task, n_demos, preset), **given}
     wrong = sorted(set(given) - set(spec.options))
     if wrong:
         flags = ", ".join("--" + k.replace("_", "-") for k in wrong)

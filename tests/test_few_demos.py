@@ -300,12 +300,17 @@ def test_positive_unlabelled_loss_is_the_non_negative_risk():
 
 
 def test_dgail_on_few_demonstrations_defaults_to_log_odds_relative_inputs_and_turned_demos():
-    from dgail.methods import FEW_DEMOS
+    from dgail.methods import few_demos_below
 
+    assert few_demos_below("dgail", "push") == 10_000
+    assert few_demos_below("dgail", "pick-and-place") == 1000
+    pnp = build_config("dgail", "pick-and-place", {}, demos="x", n_demos=1000)
+    assert pnp.disc.reward_form == "d" and pnp.demo_rotate == "none"
+    assert build_config("dgail", "push", {}, demos="x", n_demos=1000).disc.reward_form == "logit"
     few = build_config("dgail", "push", {}, demos="x", n_demos=25)
     assert few.disc.reward_form == "logit" and few.loop.ddpg.input_frame == "relative"
     assert few.disc.lr == 2e-4 and few.demo_rotate == "c4"
-    for n in (FEW_DEMOS, None):  # enough demonstrations, or an unknown number: the defaults
+    for n in (few_demos_below("dgail", "push"), None):  # enough demonstrations, or unknown: the defaults
         many = build_config("dgail", "push", {}, demos="x", n_demos=n)
         assert many.disc.reward_form == "d" and many.loop.ddpg.input_frame == "absolute"
         assert many.disc.lr == 2e-3 and many.demo_rotate == "none"
@@ -321,10 +326,10 @@ def test_dgail_on_few_demonstrations_defaults_to_log_odds_relative_inputs_and_tu
 
 def test_bc_on_few_demonstrations_defaults_to_quarter_turned_demonstrations(demo_file, cli,
                                                                             tmp_path):
-    from dgail.methods import FEW_DEMOS
+    from dgail.methods import few_demos_below
 
     assert build_config("bc", "push", {}, demos="x", n_demos=25).demo_rotate == "c4"
-    for n in (FEW_DEMOS, None):
+    for n in (few_demos_below("bc", "push"), None):
         assert build_config("bc", "push", {}, demos="x", n_demos=n).demo_rotate == "none"
     given = build_config("bc", "push", {"demo_rotate": "none"}, demos="x", n_demos=25)
     assert given.demo_rotate == "none"
@@ -347,7 +352,7 @@ def test_dgail_train_counts_the_file_for_its_few_demonstration_defaults(tmp_path
              "--batch-size", "16", "--pretrain-steps", "0"]
     result = cli("train", *flags, "--run-dir", tmp_path / "a")
     assert result.exit_code == 0, result.output
-    assert "6 demonstrations (fewer than 1000): --reward-form logit" in result.output
+    assert "6 demonstrations (fewer than 10000): --reward-form logit" in result.output
     config = json.loads((tmp_path / "a" / "config.json").read_text())
     assert config["disc"]["reward_form"] == "logit"
     assert config["loop"]["ddpg"]["input_frame"] == "relative"
@@ -540,3 +545,26 @@ def test_demo_rotate_trains_is_recorded_and_a_bad_mode_is_exit_2(method, tmp_pat
     result = cli("train", *flags, "--demo-rotate", "c3", "--run-dir", tmp_path / "bad")
     assert result.exit_code == 2 and "demo_rotate must be one of" in result.output
     assert not (tmp_path / "bad").exists()
+
+
+def test_dgail_train_without_demos_learns_from_its_own_number_of_the_builtin_experts(
+        tmp_path, monkeypatch, cli):
+    """`dgail train` (dgail) without --demos or --num-demos learns from METHOD_NUM_DEMOS['dgail']
+    episodes of the builtin expert, at the defaults for that many: from a cached recording of
+    DEFAULT_NUM_DEMOS its first episodes, recording nothing new."""
+    import dgail.methods as methods
+
+    monkeypatch.setenv("DGAIL_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(methods, "DEFAULT_NUM_DEMOS", 5)
+    monkeypatch.setitem(methods.METHOD_NUM_DEMOS, "dgail", 3)
+    cached = methods.default_demos("push", 5)
+    run = tmp_path / "run"
+    result = cli("train", "--cycles", "2", "--n-envs", "2", "--test-episodes", "2", "--workers",
+                 "0", "--updates", "2", "--batch-size", "16", "--buffer-episodes", "20",
+                 "--pretrain-steps", "0", "--epochs", "1", "--run-dir", run)
+    assert result.exit_code == 0, result.output
+    assert "the first 3 of 5 episodes of the builtin expert" in result.output
+    config = RunDir.open(run).config()
+    assert config["demos"] == str(cached) and config["num_demos"] == 3
+    assert config["disc"]["reward_form"] == "logit" and config["demo_rotate"] == "c4"
+    assert sorted(p.name for p in (tmp_path / "cache" / "demos").glob("*.h5")) == [cached.name]
