@@ -42,8 +42,8 @@ methods without an entry in METHOD_NUM_DEMOS."""
 METHOD_NUM_DEMOS = {"dgail": 1000}
 """Per method, the builtin expert's episodes it learns from when no --demos is given. dgail: 1000
 push demonstrations at its defaults for that many (FEW_DEMOS) gave 96.0-97.8 % held-out after 3-6
-epochs (2 seeds; the defaults of 10 000 on 10 000: 97.4-99.0 %), pick-and-place 98-99 %
-(docs/RESULTS.md section 2), and recording 1000 takes about a minute instead of nine."""
+epochs (2 seeds; the defaults on 10 000: 97.4-99.0 %), 1000 pick-and-place 99.0 % after 3
+(docs/RESULTS.md section 2.0), and recording 1000 takes about a minute instead of nine."""
 
 
 def default_num_demos(method: str) -> int:
@@ -165,7 +165,7 @@ FEW_DEMOS = {"dgail": 1000, ("dgail", "push"): 10_000, "bc": 1000}
 (method, task) entry wins over the method's. dgail on push: below 10 000, since with 1000 push
 demonstrations the defaults of 10 000 plateau at ~0.91 per epoch (90.6 % held-out) and these
 reach 96.0-97.8 % (docs/RESULTS.md section 2); on pick-and-place 1000 demonstrations keep the
-defaults of 10 000 (98-99 %; these gave 97.0 %)."""
+defaults of 10 000 (99.0 %; these gave 97.0 %)."""
 
 
 def few_demos_below(method: str, task: str) -> int:
