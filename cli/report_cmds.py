@@ -21,9 +21,11 @@ def report(
     `dgail eval --mse` results in the runs), Tables 1-2 (imitation.md), a milestone table,
     success against the number of demonstrations (demos.md) and, for runs that learned from
     different demonstration files, success per kind of demonstrations (demos_quality.md)."""
-    from dgail.report import build_report
+    from dgail.report import build_report, find_runs
+    from dgail.report_quality import build_quality_report
 
     written = build_report(runs, out)
+    written += build_quality_report(find_runs(runs), out)
     milestones = out / "milestones.md"
     console.print(milestones.read_text())
     for table in ("imitation.md", "demos_quality.md"):

@@ -621,9 +621,6 @@ def build_report(paths: list[str | Path], out: str | Path, beta: float = 0.9) ->
     if previews:
         (out / "videos.md").write_text(previews)
         written.append(out / "videos.md")
-    from dgail.report_quality import build_quality_report  # Experiment V (it imports this)
-
-    written += build_quality_report(infos, out)
     evals = [(i, e) for i in infos for e in read_imitation_evals(i.path)]
     if evals:
         md, table = imitation_table(evals)

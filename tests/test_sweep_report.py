@@ -264,7 +264,7 @@ def test_a_figure_with_many_runs_puts_its_legend_below_the_axes_and_grows_to_kee
         plt.close(fig)
 
 
-def test_experiment_v_tabulates_success_per_kind_of_demonstrations(tmp_path):
+def test_experiment_v_tabulates_success_per_kind_of_demonstrations(tmp_path, cli):
     """Runs at their defaults on the same N but from different demonstration files: demos.md
     keeps each file's line apart, demos_quality.md has a row per file (with the success of the
     episodes learned from) and a column per method, and a grouped-bar figure is written."""
@@ -272,7 +272,6 @@ def test_experiment_v_tabulates_success_per_kind_of_demonstrations(tmp_path):
     from dgail.data.hdf5 import write_demos
     from dgail.envs import VecEnv, rollout, task_seeds
     from dgail.methods import build_config
-    from dgail.report import build_report
     from dgail.runs import RunDir
 
     with VecEnv("push", 3, workers=0) as venv:
@@ -295,8 +294,10 @@ def test_experiment_v_tabulates_success_per_kind_of_demonstrations(tmp_path):
         (run.path / "eval" / "heldout-last-n500-s0.json").write_text(json.dumps(
             {"episodes": 500, "success_rate": success, "checkpoint_epoch": 0}))
     out = tmp_path / "report"
-    written = build_report([tmp_path / "runs"], out)
-    assert out / "fig_demos_quality_push_n3.png" in written
+    result = cli("report", tmp_path / "runs", "--out", out)
+    assert result.exit_code == 0, result.output
+    assert (out / "fig_demos_quality_push_n3.png").read_bytes()[:4] == b"\x89PNG"
+    assert "| still.h5 | 0 % |" in result.output  # the table is printed too
     rows = (out / "demos_quality.md").read_text().splitlines()
     assert rows[2] == "| demonstrations | their success | bc | dgail |"
     assert rows[4] == "| good.h5 | 67 % | 60.0 % (60.0-60.0, 1 seed) | 90.0 % (90.0-90.0, 1 seed) |"
