@@ -100,22 +100,22 @@ def demos_teleop(
     """Record demonstrations yourself: a local web page shows the scene and takes the keyboard
     (one step per key press); kept episodes are written as `dgail demos record` writes them."""
     from dgail.teleop.app import serve
-    from dgail.teleop.session import TeleopSession
+    from dgail.teleop.recording import TeleopRecording
 
-    session = TeleopSession(env, out, seed=seed, resume=resume, force=force, size=size,
+    recording = TeleopRecording(env, out, seed=seed, resume=resume, force=force, size=size,
                             cameras=tuple(camera or ()), image_size=tuple(image_size),
                             person=person)
     if host not in ("127.0.0.1", "localhost", "::1"):
         err_console.print(f"[bold yellow]warning:[/] binding {escape(host)}: other machines can "
                           f"reach this page; anyone with the URL's token can drive it")
-    console.print(f"{session.kept} episodes kept so far; each one goes to {session.parts} at "
+    console.print(f"{recording.kept} episodes kept so far; each one goes to {recording.parts} at "
                   f"once, the file {out} is written by the page's Finish")
     try:
-        serve(session, host=host, port=port, announce=console.print)
+        serve(recording, host=host, port=port, announce=console.print)
     finally:
-        session.close()
+        recording.close()
     if not out.exists():
-        console.print(f"stopped before Finish: the kept episodes wait in {session.parts}; "
+        console.print(f"stopped before Finish: the kept episodes wait in {recording.parts}; "
                       f"continue with --resume")
 
 

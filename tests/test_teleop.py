@@ -1,6 +1,6 @@
 """`dgail demos teleop` in a real headless browser (Debian's chromium through Selenium): the page
 needs its token, key presses record a full episode, Finish writes a valid file whose actions
-replay from its seed to its observations; and the session's crash safety, without a browser."""
+replay from its seed to its observations; and the recording's crash safety, without a browser."""
 
 import os
 import re
@@ -18,7 +18,7 @@ import pytest
 from dgail.data import load_demos, validate_demos
 from dgail.envs import make_env
 from dgail.teleop.controls import STEP
-from dgail.teleop.session import TeleopSession
+from dgail.teleop.recording import TeleopRecording
 
 CHROMIUM, CHROMEDRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
 
@@ -156,17 +156,17 @@ def test_kept_episodes_survive_a_crash_and_resume_continues(tmp_path):
     out = tmp_path / "mine.h5"
     from dgail.errors import DgailError
 
-    session = TeleopSession("push", out, size=64)
+    recording = TeleopRecording("push", out, size=64)
     with pytest.raises(DgailError, match="0 of 50 steps"):
-        session.keep()
+        recording.keep()
     for _ in range(50):
-        session.control("x+")
-    session.keep()
+        recording.control("x+")
+    recording.keep()
     for _ in range(20):  # an episode in progress when the server dies
-        session.control("y-")
-    session.close()  # the server killed: no finish
+        recording.control("y-")
+    recording.close()  # the server killed: no finish
     assert not out.exists()
-    resumed = TeleopSession("push", out, size=64, resume=True)
+    resumed = TeleopRecording("push", out, size=64, resume=True)
     assert resumed.kept == 1 and resumed.step_count == 0
     assert resumed.task_seed != int(load_seed_of_first(out))
     with pytest.raises(DgailError, match="of 50 steps"):
@@ -180,7 +180,7 @@ def test_kept_episodes_survive_a_crash_and_resume_continues(tmp_path):
     assert demos.n_episodes == 2 and len(set(demos.seeds.tolist())) == 2
     assert not (tmp_path / "mine.h5.parts").exists()
     with pytest.raises(DgailError, match="exists"):
-        TeleopSession("push", out, size=64)  # the written file is not overwritten
+        TeleopRecording("push", out, size=64)  # the written file is not overwritten
 
 
 def load_seed_of_first(out):
@@ -193,12 +193,12 @@ def test_camera_frames_are_stored_with_each_kept_episode(tmp_path):
     from dgail.data import load_frames
 
     out = tmp_path / "cam.h5"
-    session = TeleopSession("push", out, size=64, cameras=("default",), image_size=(32, 32))
+    recording = TeleopRecording("push", out, size=64, cameras=("default",), image_size=(32, 32))
     for control in ["x+"] * 25 + ["gripper"] + ["y-"] * 24:
-        session.control(control)
-    session.keep()
-    session.finish()
-    session.close()
+        recording.control(control)
+    recording.keep()
+    recording.finish()
+    recording.close()
     assert validate_demos(out) == []
     frames = load_frames(out, 0, "default")
     assert frames.shape == (51, 32, 32, 3) and frames.dtype == np.uint8

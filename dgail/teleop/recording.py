@@ -1,4 +1,4 @@
-"""One person's recording session: an env stepped by the controls, rendered offscreen, and the
+"""One person's recording: an env stepped by the controls, rendered offscreen, and the
 kept episodes written as `dgail demos record` writes them.
 
 Each episode starts from the next reset seed of the recording range (`task_seeds('record',
@@ -26,7 +26,7 @@ from dgail.render import DEFAULT_CAMERA, EpisodeRenderer
 from dgail.teleop.controls import CONTROLS, GRIPPER_CLOSED, GRIPPER_OPEN, control_action
 
 
-class TeleopSession:
+class TeleopRecording:
     def __init__(self, task: str, out: str | Path, seed: int = 0, resume: bool = False,
                  force: bool = False, size: int = 480, cameras: tuple[str, ...] = (),
                  image_size: tuple[int, int] = (128, 128), person: str = "human"):
