@@ -340,8 +340,9 @@ def build_config(method: str, task: str, options: dict[str, Any], demos: str | N
                  preset: str | None = None, n_demos: int | None = None):
     """The method's default config for `task` (or its `preset`'s, see PRESETS), with `options`
     (None values ignored) applied on top. `n_demos`, the number of demonstration episodes it
-    will learn from, adds the method's few-demonstration defaults below few_demos_below(method, task). An option the
-    method does not have is an error that names the method's options."""
+    will learn from, adds the method's few-demonstration defaults below
+    few_demos_below(method, task). An option the method does not have is an error that names
+    the method's options."""
     spec = get_method(method)
     config = _set_path(spec.default_config(), "loop.task", task)
     if preset is not None:

@@ -28,27 +28,22 @@ def quality_points(infos: list[RunInfo]) -> dict[tuple[str, int], dict[str, dict
     return {key: by_file for key, by_file in groups.items() if len(by_file) > 1}
 
 
-def demos_quality(infos: list[RunInfo], n: int) -> dict[str, dict]:
-    """File name -> the success and mean steps to success of the first `n` episodes each run
-    learned from, for the files that can still be read where a run's config.json says."""
+def demos_quality(infos: list[RunInfo], n: int) -> dict[str, float]:
+    """File name -> the final-step success of the first `n` episodes each run learned from, for
+    the files that can still be read where a run's config.json says."""
     from dgail.data import load_demos
     from dgail.errors import DgailError
 
-    seen: dict[str, dict] = {}
+    seen: dict[str, float] = {}
     for info in infos:
         path = _demos_path(info)
         name = info.options.get("demos")
         if name in seen or path is None:
             continue
         try:
-            demos = load_demos(path, max_episodes=n)
+            seen[name] = float(load_demos(path, max_episodes=n).success.mean())
         except (DgailError, OSError):
             continue
-        success = demos.is_success[:, -1] > 0
-        first = np.argmax(demos.is_success > 0, axis=1) + 1
-        seen[name] = {"success_rate": float(success.mean()),
-                      "mean_steps_to_success": float(first[demos.is_success.any(axis=1)].mean())
-                      if demos.is_success.any() else None}
     return seen
 
 
@@ -61,7 +56,7 @@ def _demos_path(info: RunInfo) -> str | None:
 
 
 def quality_table(points: dict[tuple[str, int], dict[str, dict[str, list]]],
-                  quality: dict[str, dict] | None = None) -> str:
+                  quality: dict[str, float] | None = None) -> str:
     """Markdown: per task and number of demos, one row per demonstration file (its own success
     where known), one column per method: mean held-out success over seeds (min-max, seeds)."""
     quality = quality or {}
@@ -73,7 +68,7 @@ def quality_table(points: dict[tuple[str, int], dict[str, dict[str, list]]],
                 "| demonstrations | their success | " + " | ".join(methods) + " |",
                 "|---|---|" + "---|" * len(methods)]
         for name, by_method in sorted(by_file.items()):
-            own = quality.get(name, {}).get("success_rate")
+            own = quality.get(name)
             cells = []
             for m in methods:
                 v = np.array(by_method.get(m, []))
