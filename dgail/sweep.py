@@ -4,7 +4,7 @@ locally or on Ray.
 Each job is one `dgail train` run in a fixed directory `<root>/<method>/<task>/<tag>-s<seed>`
 (tag: the training preset, the zeta values and n<num_demos>, or 'default'), optionally followed by `dgail eval` of its
 last checkpoint on held-out tasks; so a second call finds what is done (metrics.csv holds all
-epochs: skipped), what was interrupted (resumed with --resume) and what is new. Jobs run as
+epochs, or it stopped early: skipped), what was interrupted (resumed with --resume) and what is new. Jobs run as
 `python -m dgail train ...` subprocesses: locally, up to `parallel` at once (one torch/OpenMP
 thread each when more than one runs), or as one Ray task per run (`ray_address`: an existing
 cluster; None starts a local Ray instance). On a cluster every node needs dgail installed and
@@ -14,6 +14,7 @@ the output root on a shared filesystem.
 from __future__ import annotations
 
 import csv
+import json
 import os
 import subprocess
 import sys
@@ -96,10 +97,21 @@ def epochs_done(run_dir: Path) -> int:
         return sum(1 for _ in csv.DictReader(f))
 
 
+def stopped_early(run_dir: Path) -> bool:
+    """Whether the run ended at its early stop (`--until-success`; config.json's 'stopped')."""
+    path = Path(run_dir) / "config.json"
+    if not path.is_file():
+        return False
+    try:
+        return "stopped" in json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise DgailError(f"{path}: not valid JSON ({err})") from None
+
+
 def job_state(job: Job, root: Path, epochs: int) -> str:
-    """'done' (all epochs), 'partial' (a run exists: resume it) or 'new'."""
+    """'done' (all epochs, or stopped early), 'partial' (a run exists: resume it) or 'new'."""
     run = job.run_dir(root)
-    if epochs_done(run) >= epochs:
+    if epochs_done(run) >= epochs or stopped_early(run):
         return "done"
     return "partial" if (run / "config.json").is_file() else "new"
 
@@ -190,7 +202,7 @@ def run_sweep(jobs: Sequence[Job], root: str | Path, epochs: int, demos: dict[st
         return outcomes
     runner = _run_ray if ray else _run_local
     for job, code, log in runner(todo, parallel, ray_address):
-        state = "done" if code == 0 and epochs_done(job.run_dir(root)) >= epochs else "failed"
+        state = "done" if code == 0 and job_state(job, root, epochs) == "done" else "failed"
         outcomes.append(Outcome(job, state, code, log))
         on_event(outcomes[-1])
     return outcomes

@@ -305,3 +305,26 @@ def test_experiment_v_tabulates_success_per_kind_of_demonstrations(tmp_path, cli
     demos_md = (out / "demos.md").read_text()
     assert "| push | bc (its defaults) on still.h5 | 3 | 2 |" in demos_md
     assert "| push | bc (its defaults) on good.h5 | 3 | 1 |" in demos_md
+
+
+def test_a_run_that_stopped_early_counts_as_done_and_is_not_resumed(tmp_path, cli):
+    from dgail.sweep import Job, job_argv, job_state
+
+    job = Job("dgail", "push", 0, num_demos=100)
+    run = job.run_dir(tmp_path)
+    run.mkdir(parents=True)
+    (run / "metrics.csv").write_text("epoch,eval/success_ewma\n0,0.96\n1,0.97\n2,0.98\n")
+    config = {"method": "dgail", "loop": {"epochs": 40}}
+    (run / "config.json").write_text(json.dumps(config))
+    assert job_state(job, tmp_path, 40) == "partial"
+    assert job_argv(job, tmp_path, 40, {"push": "d.h5"})[:2] == ["train", "--resume"]
+    config["stopped"] = {"epoch": 2, "epochs_run": 3, "of_epochs": 40, "reason": "EWMA >= 0.95"}
+    (run / "config.json").write_text(json.dumps(config))
+    assert job_state(job, tmp_path, 40) == "done"
+    result = cli("sweep", "--methods", "dgail", "--num-demos", "100", "--epochs", "40",
+                 "--demos", "d.h5", "--out", tmp_path, "--dry-run")
+    assert result.exit_code == 0, result.output
+    assert re.search(r"dgail/push/n100-s0\s*│\s*done", result.output), result.output
+    (run / "config.json").write_text("{not json")
+    with pytest.raises(Exception, match="config.json: not valid JSON"):
+        job_state(job, tmp_path, 40)
