@@ -1,0 +1,66 @@
+#!/usr/bin/env bash
+# The paper's open readings (docs/RESULTS.md, "The paper's open readings"): each named run is
+# `dgail train --preset paper` with one reading changed (or a few-demonstration run at dgail's
+# defaults), 40 epochs, float32, then its last checkpoint on 500 held-out tasks. Every step skips
+# what is done and resumes what was interrupted, so rerunning the same command continues.
+#
+#   bash scripts/paper_readings.sh ROOT NAME [NAME ...]     # the named runs, one after another
+#   bash scripts/paper_readings.sh ROOT --list              # the names and their options
+#
+# ROOT/demos/ holds the demonstrations (recorded on first use), ROOT/runs/<NAME>/ the runs.
+# Two invocations with different names use the two cores of a 2-core machine.
+set -euo pipefail
+root=${1:?usage: paper_readings.sh ROOT NAME [NAME ...] | --list}
+shift
+dgail=${DGAIL:-dgail}
+export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}
+
+preset=(--method dgail --preset paper --epochs 40 --seed 0 --workers 0 --matmul-dtype float32
+        --snapshot-every 10)
+# name -> "demos file | options"
+declare -A runs=(
+  [dgail-push-paper-fp32-s0]="push-clean-n1000-s0.h5 | --env push"
+  [dgail-push-paper-logeps1e-8-s0]="push-clean-n1000-s0.h5 | --env push --log-eps 1e-8"
+  [dgail-push-paper-relative-demos10k-logeps1e-8-s0]="push-clean-n10000-s0.h5 | --env push --input-frame relative --num-demos 10000 --log-eps 1e-8"
+  [dgail-pick-and-place-paper-clip10-s0]="pnp-clean-n1000-s0.h5 | --env pick-and-place --norm-clip 10"
+  [dgail-pick-and-place-paper-clip10-logeps1e-8-s0]="pnp-clean-n1000-s0.h5 | --env pick-and-place --norm-clip 10 --log-eps 1e-8"
+  [dgail-push-n25-logeps1e-8-s0]="push-clean-n1000-s0.h5 | --env push --num-demos 25 --epochs 40 --seed 0 --workers 0 --log-eps 1e-8 DEFAULTS"
+  [dgail-push-n25-logeps1e-8-s1]="push-clean-n1000-s0.h5 | --env push --num-demos 25 --epochs 40 --seed 1 --workers 0 --log-eps 1e-8 DEFAULTS"
+)
+
+if [ "${1:-}" = "--list" ]; then
+  for name in "${!runs[@]}"; do echo "$name: ${runs[$name]}"; done | sort
+  exit 0
+fi
+for name in "$@"; do
+  [ -n "${runs[$name]:-}" ] || { echo "unknown run '$name' (--list shows the names)" >&2; exit 2; }
+done
+
+mkdir -p "$root/demos" "$root/runs"
+cd "$root"
+record() {  # demos/FILE: recorded once (a .parts directory resumes)
+  local file=$1 env n
+  [ -f "demos/$file" ] && return
+  case $file in
+    push-*) env=push ;;
+    pnp-*) env=pick-and-place ;;
+  esac
+  n=${file##*-n}; n=${n%%-*}
+  $dgail demos record --env "$env" --n "$n" --seed 0 --out "demos/$file"
+}
+
+for name in "$@"; do
+  spec=${runs[$name]}
+  file=${spec%% | *}
+  read -ra options <<< "${spec#* | }"
+  record "$file"
+  run=runs/$name
+  if [ -f "$run/config.json" ]; then
+    $dgail train --resume "$run"
+  elif [ "${options[-1]}" = DEFAULTS ]; then  # dgail's own defaults for this many demonstrations
+    $dgail train --method dgail --demos "demos/$file" "${options[@]:0:${#options[@]}-1}" --run-dir "$run"
+  else
+    $dgail train "${preset[@]}" --demos "demos/$file" "${options[@]}" --run-dir "$run"
+  fi
+  [ -f "$run/eval/heldout-last-n500-s0.json" ] || $dgail eval "$run" --checkpoint last --episodes 500
+done

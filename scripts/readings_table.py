@@ -1,0 +1,58 @@
+"""Rows of RESULTS' "The paper's open readings" tables from run directories.
+
+    python scripts/readings_table.py RUN [RUN ...]
+
+Per run: epochs run; success / EWMA on the monitor tasks at epochs 10, 20, 30, 40; the mean
+success over epochs 21-30 and 21-40 and the mean success at any step over 21-40; D's accuracy and
+the IM loss in the last epoch run (epochs counted from 1, as RESULTS counts them); and the last checkpoint on the 500 held-out tasks with its
+outcome breakdown (success at any step, failures that met the goal and left it, the failures'
+median final distance). An epoch not run yet is left blank."""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+from pathlib import Path
+
+
+def _mean(rows: list[dict], key: str, first: int, last: int) -> str:
+    """Mean of `key` over epochs first..last (1-based, as RESULTS counts them); blank unless all
+    of them were run."""
+    values = [float(r[key]) for r in rows[first - 1:last] if r.get(key) not in (None, "")]
+    return f"{sum(values) / len(values):.3f}" if len(values) == last - first + 1 else ""
+
+
+def _heldout(run: Path) -> str:
+    paths = sorted((run / "eval").glob("heldout-last-n500-s0.json"))
+    if not paths:
+        return "not evaluated"
+    doc = json.loads(paths[0].read_text())
+    out = doc.get("outcomes", {})
+    return (f"{100 * doc['success_rate']:.1f} % (epoch {doc['checkpoint_epoch']}), any step "
+            f"{100 * doc['ever_success_rate']:.1f} %, {out.get('lost_after_success')} of "
+            f"{out.get('failures')} failures met the goal and left it, "
+            f"{out.get('final_distance_cm_median_of_failures', float('nan')):.1f} cm")
+
+
+def row(run: Path) -> str:
+    with open(run / "metrics.csv") as f:
+        rows = list(csv.DictReader(f))
+    at = []
+    for epoch in (10, 20, 30, 40):
+        r = rows[epoch - 1] if epoch <= len(rows) else None  # epoch k: the k-th row
+        at.append(f"{float(r['eval/success_rate']):.2f} / {float(r['eval/success_ewma']):.3f}"
+                  if r else "")
+    last = rows[-1] if rows else {}
+    cells = [run.name, str(len(rows)), *at, _mean(rows, "eval/success_rate", 21, 30),
+             _mean(rows, "eval/success_rate", 21, 40),
+             _mean(rows, "eval/ever_success_rate", 21, 40),
+             f"{float(last['train/disc/accuracy']):.4f}" if last.get("train/disc/accuracy") else "",
+             f"{float(last['train/loss/im']):.0f}" if last.get("train/loss/im") else "",
+             _heldout(run)]
+    return "| " + " | ".join(cells) + " |"
+
+
+if __name__ == "__main__":
+    for arg in sys.argv[1:]:
+        print(row(Path(arg)))
