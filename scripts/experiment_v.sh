@@ -48,7 +48,7 @@ if [ -z "$weak" ]; then
     $dgail expert train --resume weak-expert
   else
     $dgail expert train --env push --epochs 75 --snapshot-every 1 --seed 0 \
-      --until-success 0.5 --patience 1 --run-dir weak-expert
+      --until-success 0.5 --patience 1 --workers 0 --run-dir weak-expert
   fi
   weak=$(pick_weak)
 fi
