@@ -12,6 +12,7 @@
 #                              monitor success), failures kept
 #               weak-success.h5  the same recording, successful episodes only
 #               keyboard.h5    the keyboard-style demonstrator (the teleop page's controls)
+#               keyboard-success.h5  its successful episodes only (of 150 recorded)
 # ROOT/weak-expert/            the expert training the weaker expert comes from
 # ROOT/runs/<kind>/<method>/push/n100-s<seed>/   one `dgail train` run each (dgail sweep layout)
 set -euo pipefail
@@ -28,6 +29,9 @@ record() {  # record OUT ARGS...: skip a finished file (a .parts directory resum
 record demos/expert.h5 --n 100
 record demos/noise0.3.h5 --n 100 --noise 0.3
 record demos/keyboard.h5 --n 100 --expert keyboard
+record demos/keyboard-n150.h5 --n 150 --expert keyboard
+[ -f demos/keyboard-success.h5 ] || $dgail demos filter demos/keyboard-n150.h5 --success-only \
+  --out demos/keyboard-success.h5
 
 # the weaker expert: an expert training with every epoch's policy kept, stopped once its monitor
 # EWMA passes 0.5 (by then its raw success has passed 0.7); the first snapshot whose monitor success
@@ -59,7 +63,7 @@ record demos/weak-all.h5 --n 250 --expert "$weak"
   --out demos/weak-success.h5
 
 # bc (cheap) on every kind first, then dgail, then ddpgfd: a partial experiment has whole columns
-kinds=(expert noise0.3 weak-all weak-success keyboard)
+kinds=(expert noise0.3 weak-all weak-success keyboard keyboard-success)
 for method in bc dgail ddpgfd; do
   epochs=40; [ "$method" = bc ] && epochs=10
   for kind in "${kinds[@]}"; do
