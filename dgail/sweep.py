@@ -14,7 +14,6 @@ the output root on a shared filesystem.
 from __future__ import annotations
 
 import csv
-import json
 import os
 import subprocess
 import sys
@@ -99,13 +98,10 @@ def epochs_done(run_dir: Path) -> int:
 
 def stopped_early(run_dir: Path) -> bool:
     """Whether the run ended at its early stop (`--until-success`; config.json's 'stopped')."""
-    path = Path(run_dir) / "config.json"
-    if not path.is_file():
-        return False
-    try:
-        return "stopped" in json.loads(path.read_text())
-    except json.JSONDecodeError as err:
-        raise DgailError(f"{path}: not valid JSON ({err})") from None
+    from dgail.runs import RunDir
+
+    run = RunDir(run_dir)
+    return run.config_path.is_file() and "stopped" in run.config()
 
 
 def job_state(job: Job, root: Path, epochs: int) -> str:
@@ -189,12 +185,12 @@ def run_sweep(jobs: Sequence[Job], root: str | Path, epochs: int, demos: dict[st
     for job in jobs:
         evaluated = heldout == 0 or heldout_json_path(job.run_dir(root), "last", heldout,
                                                       0).is_file()
-        if job_state(job, root, epochs) == "done" and evaluated:
+        trained = job_state(job, root, epochs) == "done"
+        if trained and evaluated:
             outcomes.append(Outcome(job, "skipped"))
             on_event(outcomes[-1])
         else:
-            argvs = [] if job_state(job, root, epochs) == "done" else \
-                [job_argv(job, root, epochs, demos, extra)]
+            argvs = [] if trained else [job_argv(job, root, epochs, demos, extra)]
             if heldout:
                 argvs.append(heldout_argv(job, root, heldout))
             todo.append((job, argvs, str(_log_path(job, root))))
