@@ -15,17 +15,20 @@ shift
 dgail=${DGAIL:-dgail}
 export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}
 
-preset=(--method dgail --preset paper --epochs 40 --seed 0 --workers 0 --matmul-dtype float32
-        --snapshot-every 10)
-# name -> "demos file | options"
+# the options every run starts from: the preset, or dgail's own defaults for its demonstrations
+declare -A base=(
+  [preset]="--method dgail --preset paper --epochs 40 --seed 0 --workers 0 --matmul-dtype float32 --snapshot-every 10"
+  [defaults]="--method dgail --epochs 40 --workers 0"
+)
+# name -> "demos file | base | options"
 declare -A runs=(
-  [dgail-push-paper-fp32-s0]="push-clean-n1000-s0.h5 | --env push"
-  [dgail-push-paper-logeps1e-8-s0]="push-clean-n1000-s0.h5 | --env push --log-eps 1e-8"
-  [dgail-push-paper-relative-demos10k-logeps1e-8-s0]="push-clean-n10000-s0.h5 | --env push --input-frame relative --num-demos 10000 --log-eps 1e-8"
-  [dgail-pick-and-place-paper-clip10-s0]="pnp-clean-n1000-s0.h5 | --env pick-and-place --norm-clip 10"
-  [dgail-pick-and-place-paper-clip10-logeps1e-8-s0]="pnp-clean-n1000-s0.h5 | --env pick-and-place --norm-clip 10 --log-eps 1e-8"
-  [dgail-push-n25-logeps1e-8-s0]="push-clean-n1000-s0.h5 | --env push --num-demos 25 --epochs 40 --seed 0 --workers 0 --log-eps 1e-8 DEFAULTS"
-  [dgail-push-n25-logeps1e-8-s1]="push-clean-n1000-s0.h5 | --env push --num-demos 25 --epochs 40 --seed 1 --workers 0 --log-eps 1e-8 DEFAULTS"
+  [dgail-push-paper-fp32-s0]="push-clean-n1000-s0.h5 | preset | --env push"
+  [dgail-push-paper-logeps1e-8-s0]="push-clean-n1000-s0.h5 | preset | --env push --log-eps 1e-8"
+  [dgail-push-paper-relative-demos10k-logeps1e-8-s0]="push-clean-n10000-s0.h5 | preset | --env push --input-frame relative --num-demos 10000 --log-eps 1e-8"
+  [dgail-pick-and-place-paper-clip10-s0]="pnp-clean-n1000-s0.h5 | preset | --env pick-and-place --norm-clip 10"
+  [dgail-pick-and-place-paper-clip10-logeps1e-8-s0]="pnp-clean-n1000-s0.h5 | preset | --env pick-and-place --norm-clip 10 --log-eps 1e-8"
+  [dgail-push-n25-logeps1e-8-s0]="push-clean-n1000-s0.h5 | defaults | --env push --num-demos 25 --seed 0 --log-eps 1e-8"
+  [dgail-push-n25-logeps1e-8-s1]="push-clean-n1000-s0.h5 | defaults | --env push --num-demos 25 --seed 1 --log-eps 1e-8"
 )
 
 if [ "${1:-}" = "--list" ]; then
@@ -50,17 +53,15 @@ record() {  # demos/FILE: recorded once (a .parts directory resumes)
 }
 
 for name in "$@"; do
-  spec=${runs[$name]}
-  file=${spec%% | *}
-  read -ra options <<< "${spec#* | }"
+  IFS='|' read -r file start rest <<< "${runs[$name]}"
+  file=${file// /}
+  read -ra options <<< "${base[${start// /}]} $rest"
   record "$file"
   run=runs/$name
   if [ -f "$run/config.json" ]; then
     $dgail train --resume "$run"
-  elif [ "${options[-1]}" = DEFAULTS ]; then  # dgail's own defaults for this many demonstrations
-    $dgail train --method dgail --demos "demos/$file" "${options[@]:0:${#options[@]}-1}" --run-dir "$run"
   else
-    $dgail train "${preset[@]}" --demos "demos/$file" "${options[@]}" --run-dir "$run"
+    $dgail train "${options[@]}" --demos "demos/$file" --run-dir "$run"
   fi
   [ -f "$run/eval/heldout-last-n500-s0.json" ] || $dgail eval "$run" --checkpoint last --episodes 500
 done

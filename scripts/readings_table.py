@@ -10,10 +10,12 @@ median final distance). An epoch not run yet is left blank."""
 
 from __future__ import annotations
 
-import csv
 import json
 import sys
 from pathlib import Path
+
+from dgail.evaluation import heldout_json_path
+from dgail.runs import RunDir
 
 
 def _mean(rows: list[dict], key: str, first: int, last: int) -> str:
@@ -24,10 +26,10 @@ def _mean(rows: list[dict], key: str, first: int, last: int) -> str:
 
 
 def _heldout(run: Path) -> str:
-    paths = sorted((run / "eval").glob("heldout-last-n500-s0.json"))
-    if not paths:
+    path = heldout_json_path(run, "last", 500, 0)
+    if not path.is_file():
         return "not evaluated"
-    doc = json.loads(paths[0].read_text())
+    doc = json.loads(path.read_text())
     out = doc.get("outcomes", {})
     return (f"{100 * doc['success_rate']:.1f} % (epoch {doc['checkpoint_epoch']}), any step "
             f"{100 * doc['ever_success_rate']:.1f} %, {out.get('lost_after_success')} of "
@@ -36,8 +38,7 @@ def _heldout(run: Path) -> str:
 
 
 def row(run: Path) -> str:
-    with open(run / "metrics.csv") as f:
-        rows = list(csv.DictReader(f))
+    rows = RunDir(run).metrics()
     at = []
     for epoch in (10, 20, 30, 40):
         r = rows[epoch - 1] if epoch <= len(rows) else None  # epoch k: the k-th row
