@@ -10,25 +10,21 @@ at any step, the failures that met the goal and left it, the failures' median fi
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
-from dgail.evaluation import heldout_json_path
 from dgail.runs import RunDir
+from readings_table import _mean, heldout_doc  # scripts/readings_table.py, beside this one
 
 
 def row(run: Path) -> str:
     rows = RunDir(run).metrics()
     kind, seed = run.parents[2].name, run.name.rsplit("-s", 1)[-1]
     first = f"{float(rows[0]['eval/success_rate']):.2f}" if rows else ""
-    late = [float(r["eval/success_rate"]) for r in rows[30:40]]
-    late_mean = f"{sum(late) / len(late):.3f}" if len(late) == 10 else ""
     accuracy = f"{float(rows[-1]['train/disc/accuracy']):.4f}" if rows else ""
-    cells = [kind, seed, first, late_mean, accuracy]
-    path = heldout_json_path(run, "last", 500, 0)
-    if path.is_file():
-        doc = json.loads(path.read_text())
+    cells = [kind, seed, first, _mean(rows, "eval/success_rate", 31, 40), accuracy]
+    doc = heldout_doc(run)
+    if doc is not None:
         out = doc.get("outcomes", {})
         cells += [f"{100 * doc['success_rate']:.1f} %", f"{100 * doc['ever_success_rate']:.1f} %",
                   f"{out.get('lost_after_success')} of {out.get('failures')}",

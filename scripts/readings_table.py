@@ -25,11 +25,16 @@ def _mean(rows: list[dict], key: str, first: int, last: int) -> str:
     return f"{sum(values) / len(values):.3f}" if len(values) == last - first + 1 else ""
 
 
-def _heldout(run: Path) -> str:
+def heldout_doc(run: Path) -> dict | None:
+    """The last checkpoint's evaluation on the 500 held-out tasks (seed 0), or None."""
     path = heldout_json_path(run, "last", 500, 0)
-    if not path.is_file():
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def _heldout(run: Path) -> str:
+    doc = heldout_doc(run)
+    if doc is None:
         return "not evaluated"
-    doc = json.loads(path.read_text())
     out = doc.get("outcomes", {})
     return (f"{100 * doc['success_rate']:.1f} % (epoch {doc['checkpoint_epoch']}), any step "
             f"{100 * doc['ever_success_rate']:.1f} %, {out.get('lost_after_success')} of "
