@@ -58,7 +58,8 @@ def train(
                                         "--reward-action"),
     disc_gen_action: Optional[str] = _opt(
         "D's generator pairs (eq. 12): 'stored' (the replayed, noisy action; default) or "
-        "'policy' (s, mu(s)), detached.", "--disc-gen-action"),
+        "'policy' (s, mu(s)), detached, or 'demo-states' (s_demo, mu(s_demo)): the policy's "
+        "action at the demonstration's own states.", "--disc-gen-action"),
     log_eps: Optional[float] = _opt(
         "-log D with D clipped to [eps, 1-eps] (no gradient where D < eps; float32 code of the "
         "paper's era); 0 = exact softplus (default).", "--log-eps"),

@@ -165,12 +165,15 @@ class CompiledDDPG:
 def _dgail_step(actor, critic, actor_t, critic_t, disc, actor_m, critic_m, disc_m, actor_hp,
                 critic_hp, disc_hp, gen_x, gen_xn, gen_a, demo_x, demo_xn, demo_a, s):
     ma, dt = s["max_action"], _HIDDEN_DTYPE[s["dtype"]]
-    # 1. the discriminator, eq. (12): N_d steps (the generator's pairs stored, or (s, mu(s)))
-    d_gen_a = gen_a
-    if s["disc_gen_action"] == "policy":
+    # 1. the discriminator, eq. (12): N_d steps (the generator's pairs stored, (s, mu(s)), or
+    #    mu at the demonstration states)
+    d_gen_x, d_gen_a = gen_x, gen_a
+    if s["disc_gen_action"] != "stored":
+        if s["disc_gen_action"] == "demo-states":
+            d_gen_x = demo_x
         with torch.no_grad():
-            d_gen_a = _actor(actor, gen_x, ma, dt)
-    d_x, d_a = torch.cat([demo_x, gen_x]), torch.cat([demo_a, d_gen_a])
+            d_gen_a = _actor(actor, d_gen_x, ma, dt)
+    d_x, d_a = torch.cat([demo_x, d_gen_x]), torch.cat([demo_a, d_gen_a])
     n_demo = demo_x.shape[0]
     d_out = []
     for _ in range(s["disc_updates"]):

@@ -81,12 +81,27 @@ def _trainers(method, tmp_path, demo_file, options):
      "reward_clip": 0.01},
 ])
 def test_compiled_dgail_iterations_match_the_eager_reference(tmp_path, demo_file, options):
+    _compare_dgail(tmp_path, demo_file, options, iterations=4)
+
+
+@pytest.mark.slow
+def test_compiled_dgail_with_d_on_the_demonstration_states_matches_the_eager_reference(
+        tmp_path, demo_file):
+    """`--disc-gen-action demo-states`: both halves of D's batch share their states, so most of
+    D's gradient cancels to ~0, where Adam scales rounding up (module docstring): two
+    iterations agree within the tolerances, the fourth's critic loss by ~2e-3 relative."""
+    _compare_dgail(tmp_path, demo_file, {"bc_weight": 1000.0, "im_rows": "demos",
+                                         "pretrain_steps": 0, "disc_updates": 2,
+                                         "disc_gen_action": "demo-states"}, iterations=2)
+
+
+def _compare_dgail(tmp_path, demo_file, options, iterations):
     ref, fused = _trainers("dgail", tmp_path, demo_file, options)
     assert fused.compiled is not None and ref.compiled is None
     results = []
     for trainer in (ref, fused):
         trainer.rng = np.random.default_rng(4)
-        metrics = [trainer.learn(gen, demo) for gen, demo in trainer.sample_batches(4)]
+        metrics = [trainer.learn(gen, demo) for gen, demo in trainer.sample_batches(iterations)]
         nets = {**trainer.agent.modules(), "disc": trainer.disc.net}
         trainer._opts = {"disc": trainer.disc.opt}
         results.append((metrics, _state(trainer, nets)))

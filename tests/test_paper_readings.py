@@ -62,24 +62,32 @@ def test_the_im_loss_reads_the_saturating_log(tmp_path, demo_file):
 def test_discriminator_trains_on_the_policys_actions_with_disc_gen_action_policy(
         tmp_path, demo_file, monkeypatch):
     seen = {}
-    for reading in ("stored", "policy"):
+    for reading in ("stored", "policy", "demo-states"):
         trainer = make_trainer(tmp_path, demo_file, name=reading, disc_gen_action=reading)
         gen, demo = gen_and_demo(trainer, demo_file)
         gen["action"] = torch.full_like(gen["action"], 0.5)  # stored actions unlike any mu(s)
         captured = []
         update = trainer.disc.update
         monkeypatch.setattr(trainer.disc, "update", lambda dx, da, gx, ga, *a, **k: (
-            captured.append(ga.clone()), update(dx, da, gx, ga, *a, **k))[1])
+            captured.append((gx.clone(), ga.clone())), update(dx, da, gx, ga, *a, **k))[1])
         with torch.no_grad():
-            expected = trainer.agent.actor(gen["x"])
+            expected = {"gen": trainer.agent.actor(gen["x"]),
+                        "demo": trainer.agent.actor(demo["x"])}
         trainer.learn(gen, demo)
-        seen[reading] = (captured[0], expected, gen["action"])
-    stored_pairs, _, stored = seen["stored"]
-    torch.testing.assert_close(stored_pairs, stored)
-    policy_pairs, mu, stored = seen["policy"]
-    torch.testing.assert_close(policy_pairs, mu)
-    assert not torch.allclose(policy_pairs, stored)
-    assert not policy_pairs.requires_grad  # detached: D's loss never reaches the actor
+        seen[reading] = (captured[0], expected, gen, demo)
+    (x, pairs), _, gen, _ = seen["stored"]
+    torch.testing.assert_close(x, gen["x"])
+    torch.testing.assert_close(pairs, gen["action"])
+    (x, pairs), mu, gen, _ = seen["policy"]
+    torch.testing.assert_close(x, gen["x"])
+    torch.testing.assert_close(pairs, mu["gen"])
+    assert not torch.allclose(pairs, gen["action"])
+    assert not pairs.requires_grad  # detached: D's loss never reaches the actor
+    # demo-states: the generator's half is the actor's action at the demonstration's states
+    (x, pairs), mu, gen, demo = seen["demo-states"]
+    torch.testing.assert_close(x, demo["x"])
+    torch.testing.assert_close(pairs, mu["demo"])
+    assert not torch.allclose(pairs, demo["action"]) and not pairs.requires_grad
 
 
 def test_readings_resolve_are_recorded_and_resume(tmp_path, demo_file, cli):

@@ -4,7 +4,8 @@ Per cycle (an "episode" of Algorithm 1, batched over n_envs environments):
   collect n_envs exploration episodes with Gaussian noise into R_E;
   repeat `updates_per_cycle` times (N):
       sample B transitions from R_E and B from R_D (random sampling, 1:1; fresh each iteration);
-      N_d discriminator steps by eq. (12) (the generator's pairs: stored, or (s, mu(s)));
+      N_d discriminator steps by eq. (12) (the generator's pairs: stored, (s, mu(s)), or
+          mu at the demonstration states);
       one critic step by eqs. (13)-(15) on both halves, the reward computed now from the current
       D (eq. 15: r = D(s|g, mu(s|g)); or D(s|g, a_stored) as an option), never stored;
       one actor step by eq. (16) on the exploration half:
@@ -28,7 +29,7 @@ from dgail.symmetry import check_rotation
 from dgail.loop import LoopConfig, Trainer, mean_metrics
 
 REWARD_ACTIONS = ("policy", "stored")
-DISC_GEN_ACTIONS = ("stored", "policy")
+DISC_GEN_ACTIONS = ("stored", "policy", "demo-states")
 IM_ROWS = ("all", "demos", "exploration")
 ACTION_MEANS = ("policy", "stored")
 
@@ -65,7 +66,10 @@ class DGAILConfig:
     disc_gen_action: str = "stored"
     """A reading of eq. (12) the paper leaves open: D's generator pairs are (s, a_stored), the
     replayed action with its exploration noise ('stored'), or (s, mu(s)) from the current actor,
-    detached, the pair eqs. (15)-(16) feed D ('policy')."""
+    detached, the pair eqs. (15)-(16) feed D ('policy'), or the actor's detached action at the
+    demonstration states, (s_demo, mu(s_demo)) ('demo-states': D then compares the policy's
+    action with the expert's "in the current state", section 4.2's wording, and cannot tell the
+    halves apart by their states)."""
     action_loss_mean: str = "policy"
     """Mean in the action loss: 'policy' (batch mean of mu(s)) or 'stored' (of replayed actions)."""
     actor_on_demos: bool = True
@@ -190,12 +194,14 @@ class DGAIL(Trainer):
         # 1. the discriminator, eq. (12): N_d steps, demonstrations towards 1, the generator's
         #    pairs towards 0
         metrics = {}
-        gen_action = gen["action"]
-        if cfg.disc_gen_action == "policy" and cfg.disc_updates:
+        gen_x, gen_action = gen["x"], gen["action"]
+        if cfg.disc_gen_action != "stored" and cfg.disc_updates:
+            if cfg.disc_gen_action == "demo-states":
+                gen_x = demo["x"]
             with torch.no_grad(), agent.autocast():
-                gen_action = agent.actor(gen["x"]).float()
+                gen_action = agent.actor(gen_x).float()
         for _ in range(cfg.disc_updates):
-            metrics = self.disc.update(demo["x"], demo["action"], gen["x"], gen_action,
+            metrics = self.disc.update(demo["x"], demo["action"], gen_x, gen_action,
                                        agent.autocast(), self.rng)
         batch = {k: torch.cat([gen[k], demo[k]]) for k in ("x", "x_next", "action")}
         self.demo_rows = len(demo["x"])
