@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 from dgail.runs import RunDir
-from readings_table import _mean, heldout_doc  # scripts/readings_table.py, beside this one
+from readings_table import epoch_mean, heldout_doc  # scripts/readings_table.py, beside this one
 
 
 def row(run: Path) -> str:
@@ -22,7 +22,7 @@ def row(run: Path) -> str:
     kind, seed = run.parents[2].name, run.name.rsplit("-s", 1)[-1]
     first = f"{float(rows[0]['eval/success_rate']):.2f}" if rows else ""
     accuracy = f"{float(rows[-1]['train/disc/accuracy']):.4f}" if rows else ""
-    cells = [kind, seed, first, _mean(rows, "eval/success_rate", 31, 40), accuracy]
+    cells = [kind, seed, first, epoch_mean(rows, "eval/success_rate", 31, 40), accuracy]
     doc = heldout_doc(run)
     if doc is not None:
         out = doc.get("outcomes", {})

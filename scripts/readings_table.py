@@ -18,7 +18,7 @@ from dgail.evaluation import heldout_json_path
 from dgail.runs import RunDir
 
 
-def _mean(rows: list[dict], key: str, first: int, last: int) -> str:
+def epoch_mean(rows: list[dict], key: str, first: int, last: int) -> str:
     """Mean of `key` over epochs first..last (1-based, as RESULTS counts them); blank unless all
     of them were run."""
     values = [float(r[key]) for r in rows[first - 1:last] if r.get(key) not in (None, "")]
@@ -50,9 +50,9 @@ def row(run: Path) -> str:
         at.append(f"{float(r['eval/success_rate']):.2f} / {float(r['eval/success_ewma']):.3f}"
                   if r else "")
     last = rows[-1] if rows else {}
-    cells = [run.name, str(len(rows)), *at, _mean(rows, "eval/success_rate", 21, 30),
-             _mean(rows, "eval/success_rate", 21, 40),
-             _mean(rows, "eval/ever_success_rate", 21, 40),
+    cells = [run.name, str(len(rows)), *at, epoch_mean(rows, "eval/success_rate", 21, 30),
+             epoch_mean(rows, "eval/success_rate", 21, 40),
+             epoch_mean(rows, "eval/ever_success_rate", 21, 40),
              f"{float(last['train/disc/accuracy']):.4f}" if last.get("train/disc/accuracy") else "",
              f"{float(last['train/loss/im']):.0f}" if last.get("train/loss/im") else "",
              _heldout(run)]

@@ -59,7 +59,7 @@ def test_the_im_loss_reads_the_saturating_log(tmp_path, demo_file):
     assert pi.grad.abs().sum() > 0  # the exact -log D pushes on the same rows
 
 
-def test_discriminator_trains_on_the_policys_actions_with_disc_gen_action_policy(
+def test_discriminator_trains_on_the_pairs_each_disc_gen_action_names(
         tmp_path, demo_file, monkeypatch):
     seen = {}
     for reading in ("stored", "policy", "demo-states"):
