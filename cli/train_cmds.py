@@ -60,6 +60,10 @@ def train(
         "D's generator pairs (eq. 12): 'stored' (the replayed, noisy action; default) or "
         "'policy' (s, mu(s)), detached, or 'demo-states' (s_demo, mu(s_demo)): the policy's "
         "action at the demonstration's own states.", "--disc-gen-action"),
+    minibatch_per: Optional[str] = _opt(
+        "'iteration': a fresh minibatch and reward in each of the N iterations (default); "
+        "'cycle': Algorithm 1's steps 11-13 read literally, one minibatch and its eq. (15) reward "
+        "per cycle, reused by the N iterations (eager updates only).", "--minibatch-per"),
     log_eps: Optional[float] = _opt(
         "-log D with D clipped to [eps, 1-eps] (no gradient where D < eps; float32 code of the "
         "paper's era); 0 = exact softplus (default).", "--log-eps"),

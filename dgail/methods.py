@@ -99,6 +99,7 @@ DGAIL_OPTIONS = {
     "zeta1": "zeta1", "zeta2": "zeta2", "zeta3": "zeta3", "updates": "updates_per_cycle",
     "batch_size": "batch_size", "noise": "noise_eps", "random_eps": "random_eps",
     "reward_action": "reward_action", "disc_gen_action": "disc_gen_action",
+    "minibatch_per": "minibatch_per",
     "actor_on_demos": "actor_on_demos",
     "action_loss_mean": "action_loss_mean", "demo_ratio": "demo_ratio",
     "bc_weight": "bc_weight", "q_filter": "bc_q_filter", "im_rows": "im_rows",
@@ -266,6 +267,7 @@ def paper_settings(method: str, k: float = PAPER_WORKERS) -> dict[str, Any]:
         "pretrain_steps": 0, "target_updates": "cycle", "demo_ratio": 1.0,
         "reward_action": "policy", "disc.reward_form": "d", "disc.lr": 2e-3,
         "disc.adam_betas": (0.9, 0.99), "disc.log_eps": 0.0, "disc_gen_action": "stored",
+        "minibatch_per": "iteration",
         "disc_updates": 1, "noise_eps": 0.2, "random_eps": 0.0, "demo_relabel": 0.0,
         "gen_relabel": 0.0, "num_demos": PAPER_DEMOS,
     }

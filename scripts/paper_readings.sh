@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The paper's open readings (docs/RESULTS.md, "The paper's open readings"): each named run is
 # `dgail train --preset paper` with one reading changed (or a few-demonstration run at dgail's
-# defaults), 40 epochs, float32, then its last checkpoint on 500 held-out tasks. Every step skips
+# defaults), 40 epochs (100 for the `preset100` runs), float32, then its last checkpoint on 500
+# held-out tasks. Every step skips
 # what is done and resumes what was interrupted, so rerunning the same command continues.
 #
 #   bash scripts/paper_readings.sh ROOT NAME [NAME ...]     # the named runs, one after another
@@ -18,6 +19,7 @@ export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}
 # the options every run starts from: the preset, or dgail's own defaults for its demonstrations
 declare -A base=(
   [preset]="--method dgail --preset paper --epochs 40 --seed 0 --workers 0 --matmul-dtype float32 --snapshot-every 10"
+  [preset100]="--method dgail --preset paper --epochs 100 --workers 0 --matmul-dtype float32 --snapshot-every 10"
   [defaults]="--method dgail --epochs 40 --workers 0"
 )
 # name -> "demos file | base | options"
@@ -25,9 +27,13 @@ declare -A runs=(
   [dgail-push-paper-fp32-s0]="push-clean-n1000-s0.h5 | preset | --env push"
   [dgail-push-paper-logeps1e-8-s0]="push-clean-n1000-s0.h5 | preset | --env push --log-eps 1e-8"
   [dgail-push-paper-demostates-s0]="push-clean-n1000-s0.h5 | preset | --env push --disc-gen-action demo-states"
+  [dgail-push-paper-minibatch-cycle-s0]="push-clean-n1000-s0.h5 | preset | --env push --minibatch-per cycle"
   [dgail-push-paper-relative-demos10k-logeps1e-8-s0]="push-clean-n10000-s0.h5 | preset | --env push --input-frame relative --num-demos 10000 --log-eps 1e-8"
   [dgail-pick-and-place-paper-clip10-s0]="pnp-clean-n1000-s0.h5 | preset | --env pick-and-place --norm-clip 10"
   [dgail-pick-and-place-paper-clip10-logeps1e-8-s0]="pnp-clean-n1000-s0.h5 | preset | --env pick-and-place --norm-clip 10 --log-eps 1e-8"
+  [dgail-push-paper-clip10-logeps1e-8-s0]="push-clean-n1000-s0.h5 | preset100 | --env push --seed 0 --norm-clip 10 --log-eps 1e-8"
+  [dgail-push-paper-relative-demos10k-clip10-logeps1e-8-s0]="push-clean-n10000-s0.h5 | preset100 | --env push --seed 0 --input-frame relative --num-demos 10000 --norm-clip 10 --log-eps 1e-8"
+  [dgail-pick-and-place-paper-clip10-logeps1e-8-s1]="pnp-clean-n1000-s0.h5 | preset100 | --env pick-and-place --seed 1 --norm-clip 10 --log-eps 1e-8"
   [dgail-push-n25-logeps1e-8-s0]="push-clean-n1000-s0.h5 | defaults | --env push --num-demos 25 --seed 0 --log-eps 1e-8"
   [dgail-push-n25-logeps1e-8-s1]="push-clean-n1000-s0.h5 | defaults | --env push --num-demos 25 --seed 1 --log-eps 1e-8"
 )

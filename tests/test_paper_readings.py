@@ -1,5 +1,6 @@
-"""The readings of eqs. (12) and (16) the paper leaves open (docs/methods.md, "--preset paper"):
-a saturating -log D (`--log-eps`), D's generator pairs from mu(s) (`--disc-gen-action policy`),
+"""The readings of eqs. (12) and (16) and Algorithm 1 the paper leaves open (docs/methods.md,
+"--preset paper"): a saturating -log D (`--log-eps`), D's generator pairs from mu(s)
+(`--disc-gen-action policy`), one minibatch and its reward per cycle (`--minibatch-per cycle`),
 and success at any step beside success at the last step."""
 
 import json
@@ -12,6 +13,7 @@ import torch.nn.functional as F
 from dgail.discriminator import DiscriminatorConfig, neg_log_d, reward_from_logit
 from dgail.evaluation import evaluate_policy
 from dgail.envs import VecEnv, task_seeds
+from dgail.errors import DgailError
 from dgail.methods import build_config
 
 from test_dgail import gen_and_demo, make_trainer
@@ -90,25 +92,80 @@ def test_discriminator_trains_on_the_pairs_each_disc_gen_action_names(
     assert not torch.allclose(pairs, demo["action"]) and not pairs.requires_grad
 
 
+@pytest.mark.parametrize("per", ["iteration", "cycle"])
+def test_minibatch_per_cycle_reuses_one_minibatch_and_the_reward_computed_before_it(
+        tmp_path, demo_file, monkeypatch, per):
+    """Algorithm 1, steps 11-18 read literally: one minibatch, its reward by eq. (15) once, then
+    the N iterations' D, critic and actor steps all on it; by default each iteration samples
+    afresh and takes its reward from the D it has just updated."""
+    trainer = make_trainer(tmp_path, demo_file, minibatch_per=per)  # N = 3
+    events, critic_calls = [], []
+    disc_update, critic_step, reward_of = (trainer.disc.update, trainer.agent.critic_step,
+                                           trainer.reward_of)
+
+    def spy_reward(*a, **k):
+        events.append("reward")
+        return reward_of(*a, **k)
+
+    def spy_disc(*a, **k):
+        events.append("disc")
+        return disc_update(*a, **k)
+
+    def spy_critic(batch, reward):
+        events.append("critic")
+        critic_calls.append((batch["x"].clone(), reward.clone()))
+        return critic_step(batch, reward)
+
+    monkeypatch.setattr(trainer, "reward_of", spy_reward)
+    monkeypatch.setattr(trainer.disc, "update", spy_disc)
+    monkeypatch.setattr(trainer.agent, "critic_step", spy_critic)
+    with VecEnv("push", 2, workers=0) as trainer.venv:
+        trainer.cycle()
+    assert len(critic_calls) == 3
+    (x0, r0), rest = critic_calls[0], critic_calls[1:]
+    if per == "cycle":
+        assert events == ["reward"] + ["disc", "critic"] * 3  # the reward before D's first step
+        for x, r in rest:  # the same rows and the same reward though D has changed in between
+            assert torch.equal(x, x0) and torch.equal(r, r0)
+    else:
+        assert events == ["disc", "reward", "critic"] * 3
+        assert all(not torch.equal(x, x0) for x, _ in rest)
+
+
+def test_minibatch_per_cycle_refuses_the_compiled_update(tmp_path, demo_file):
+    from dgail.offpolicy import DDPGConfig
+
+    with pytest.raises(DgailError, match="--minibatch-per cycle"):
+        make_trainer(tmp_path, demo_file, ddpg=DDPGConfig(compile_updates=True),
+                     minibatch_per="cycle")
+    with pytest.raises(DgailError, match="minibatch_per must be one of"):
+        make_trainer(tmp_path, demo_file, name="bad", minibatch_per="episode")
+
+
 def test_readings_resolve_are_recorded_and_resume(tmp_path, demo_file, cli):
-    config = build_config("dgail", "push", {"log_eps": 1e-8, "disc_gen_action": "policy"},
+    config = build_config("dgail", "push", {"log_eps": 1e-8, "disc_gen_action": "policy",
+                                            "minibatch_per": "cycle"},
                           demos="x", preset="paper")
     assert config.disc.log_eps == 1e-8 and config.disc_gen_action == "policy"
+    assert config.minibatch_per == "cycle"
     paper = build_config("dgail", "push", {}, demos="x", preset="paper")
     assert paper.disc.log_eps == 0.0 and paper.disc_gen_action == "stored"  # the preset as before
+    assert paper.minibatch_per == "iteration"
     run = tmp_path / "run"
     args = ["train", "--demos", str(demo_file), "--epochs", "1", "--cycles", "1", "--n-envs", "2",
             "--test-episodes", "2", "--updates", "2", "--batch-size", "16", "--workers", "0",
             "--pretrain-steps", "0", "--log-eps", "1e-8", "--disc-gen-action", "policy",
-            "--run-dir", str(run)]
+            "--minibatch-per", "cycle", "--run-dir", str(run)]
     result = cli(*args)
     assert result.exit_code == 0, result.output
     saved = json.loads((run / "config.json").read_text())
     assert saved["disc"]["log_eps"] == 1e-8 and saved["disc_gen_action"] == "policy"
+    assert saved["minibatch_per"] == "cycle"
     result = cli("train", "--resume", str(run), "--epochs", "2")
     assert result.exit_code == 0, result.output
     saved = json.loads((run / "config.json").read_text())
     assert saved["disc"]["log_eps"] == 1e-8 and saved["disc_gen_action"] == "policy"
+    assert saved["minibatch_per"] == "cycle"
     rows = (run / "metrics.csv").read_text().splitlines()
     assert len(rows) == 3 and "eval/ever_success_rate" in rows[0]
 

@@ -3,7 +3,8 @@
 Per cycle (an "episode" of Algorithm 1, batched over n_envs environments):
   collect n_envs exploration episodes with Gaussian noise into R_E;
   repeat `updates_per_cycle` times (N):
-      sample B transitions from R_E and B from R_D (random sampling, 1:1; fresh each iteration);
+      sample B transitions from R_E and B from R_D (random sampling, 1:1; fresh each iteration,
+          or, Algorithm 1's steps 11-13 read literally, one minibatch and its reward per cycle);
       N_d discriminator steps by eq. (12) (the generator's pairs: stored, (s, mu(s)), or
           mu at the demonstration states);
       one critic step by eqs. (13)-(15) on both halves, the reward computed now from the current
@@ -31,6 +32,7 @@ from dgail.loop import LoopConfig, Trainer, mean_metrics
 REWARD_ACTIONS = ("policy", "stored")
 DISC_GEN_ACTIONS = ("stored", "policy", "demo-states")
 IM_ROWS = ("all", "demos", "exploration")
+MINIBATCH_PER = ("iteration", "cycle")
 ACTION_MEANS = ("policy", "stored")
 
 
@@ -70,6 +72,13 @@ class DGAILConfig:
     demonstration states, (s_demo, mu(s_demo)) ('demo-states': D then compares the policy's
     action with the expert's "in the current state", section 4.2's wording, and cannot tell the
     halves apart by their states)."""
+    minibatch_per: str = "iteration"
+    """Algorithm 1 samples its minibatch (step 11) and computes its reward by eq. (15) (step 12)
+    before the loop of N learning iterations (step 13). 'iteration': a fresh minibatch and a
+    reward from the current D and actor in every iteration (as the HER baselines sample);
+    'cycle': the literal reading, one minibatch per cycle (Algorithm 1's episode) and its reward
+    computed once from the D and actor of the cycle's start, then the N iterations' D, critic
+    and actor steps all on it."""
     action_loss_mean: str = "policy"
     """Mean in the action loss: 'policy' (batch mean of mu(s)) or 'stored' (of replayed actions)."""
     actor_on_demos: bool = True
@@ -117,6 +126,9 @@ class DGAILConfig:
             raise DgailError(f"im_rows must be one of {IM_ROWS}")
         if self.action_loss_mean not in ACTION_MEANS:
             raise DgailError(f"action_loss_mean must be one of {ACTION_MEANS}")
+        if self.minibatch_per not in MINIBATCH_PER:
+            raise DgailError(f"minibatch_per must be one of {MINIBATCH_PER}, "
+                             f"not {self.minibatch_per!r}")
         check_probability("random_eps", self.random_eps)
         for name in ("zeta1", "zeta2", "zeta3", "demo_ratio", "noise_eps", "bc_weight"):
             if getattr(self, name) < 0:
@@ -156,6 +168,9 @@ class DGAIL(Trainer):
                                             demo_rows=lambda: self.demo_rows))
         self.compiled = None
         if self.loop.ddpg.compile_updates:
+            if config.minibatch_per != "iteration":
+                raise DgailError("--minibatch-per cycle runs the eager update only: drop "
+                                 "--compile or --minibatch-per")
             from dgail.fused import CompiledDGAIL
 
             self.compiled = CompiledDGAIL(self)
@@ -170,8 +185,14 @@ class DGAIL(Trainer):
         k = self.loop.n_envs if cfg.target_updates == "episode" else 1
         soft_after = {round((j + 1) * cfg.updates_per_cycle / k) - 1 for j in range(k)}
         metrics = []
-        for it, (gen, demo) in enumerate(self.sample_batches(cfg.updates_per_cycle)):
-            metrics.append(self.learn(gen, demo))
+        if cfg.minibatch_per == "cycle":  # Algorithm 1, steps 11-13: one minibatch, one reward
+            gen, demo = self.sample_batches(1)[0]
+            reward = self.reward_of(self.joined(gen, demo))
+            batches = [(gen, demo)] * cfg.updates_per_cycle
+        else:
+            reward, batches = None, self.sample_batches(cfg.updates_per_cycle)
+        for it, (gen, demo) in enumerate(batches):
+            metrics.append(self.learn(gen, demo, reward))
             if it in soft_after:
                 self.agent.soft_update()
         return mean_metrics(metrics, "train/")
@@ -186,8 +207,26 @@ class DGAIL(Trainer):
         demo = split_batch(self.agent.to_batch(self.gather_demos(demo_draws)), n)
         return list(zip(gen, demo))
 
-    def learn(self, gen: dict, demo: dict) -> dict[str, float]:
-        """One learning iteration on B exploration pairs `gen` and B demonstration pairs `demo`."""
+    @staticmethod
+    def joined(gen: dict, demo: dict) -> dict:
+        """The critic's batch: the exploration rows, then the demonstration rows."""
+        return {k: torch.cat([gen[k], demo[k]]) for k in ("x", "x_next", "action")}
+
+    def reward_of(self, batch: dict, pi: torch.Tensor | None = None) -> torch.Tensor:
+        """Eq. (15): r = D(s|g, mu(s|g)) from the current D and actor (`pi`: mu(s) if already
+        computed), or D(s|g, a_stored) of the replayed pair."""
+        with torch.no_grad(), self.agent.autocast():
+            if self.config.reward_action == "stored":
+                action = batch["action"]
+            else:
+                action = self.agent.actor(batch["x"]) if pi is None else pi.detach()
+            return self.disc.reward(batch["x"], action).float()
+
+    def learn(self, gen: dict, demo: dict, reward: torch.Tensor | None = None
+              ) -> dict[str, float]:
+        """One learning iteration on B exploration pairs `gen` and B demonstration pairs `demo`;
+        `reward` (the critic's rows, exploration then demonstration) fixed by the caller, or
+        None: computed from the D this iteration has just updated."""
         if self.compiled is not None:  # the same arithmetic as one compiled graph (dgail.fused)
             return self.compiled.learn(gen, demo)
         cfg, agent = self.config, self.agent
@@ -203,14 +242,13 @@ class DGAIL(Trainer):
         for _ in range(cfg.disc_updates):
             metrics = self.disc.update(demo["x"], demo["action"], gen_x, gen_action,
                                        agent.autocast(), self.rng)
-        batch = {k: torch.cat([gen[k], demo[k]]) for k in ("x", "x_next", "action")}
+        batch = self.joined(gen, demo)
         self.demo_rows = len(demo["x"])
         # 2. the critic, eqs. (13)-(15), on both halves: r = D(s|g, mu(s|g)) from the current
         #    D, never stored (or D(s|g, a) of the replayed pair)
         pi = agent.policy_actions(batch)
-        with torch.no_grad(), agent.autocast():
-            action = pi.detach() if cfg.reward_action == "policy" else batch["action"]
-            reward = self.disc.reward(batch["x"], action).float()
+        if reward is None:
+            reward = self.reward_of(batch, pi)
         metrics.update(agent.critic_step(batch, reward))
         # 3. the actor, eq. (16): -zeta1 Q(s, mu(s)) - zeta2 log D(s, mu(s)) + zeta3 ||mu(s) -
         #    mean mu||^2 (+ the BC term), on the exploration half (or both halves)
