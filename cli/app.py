@@ -42,7 +42,11 @@ def user_errors(fn):
 
 def invoked_command(ctx: typer.Context) -> str:
     """The running command with every option spelled out, e.g. for a run's config.json."""
-    words = ["dgail", *ctx.command_path.split()[1:]]
+    names, node = [], ctx
+    while node.parent is not None:  # the subcommands' names, whatever the program was called
+        names.append(node.info_name)  # (`dgail`, `python -m dgail`, ...)
+        node = node.parent
+    words = ["dgail", *reversed(names)]
     for name, value in ctx.params.items():
         if value is None or value is False:
             continue

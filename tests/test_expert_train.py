@@ -157,3 +157,25 @@ def test_until_success_stops_the_expert_and_says_why(tmp_path, cli, monkeypatch)
     assert len(rows(run)) == 2  # epoch 0's EWMA is 0, epoch 1's is 0.1
     config = json.loads((run / "config.json").read_text())
     assert config["stopped"]["epoch"] == 1 and config["loop"]["until_success"] == 0.05
+
+
+def test_the_recorded_command_reads_dgail_however_the_program_was_started():
+    """config.json's `command` is what to type again: `dgail SUBCOMMAND ...`, also when the run
+    was started as `python -m dgail`."""
+    import typer
+    from typer.testing import CliRunner
+
+    from cli.app import invoked_command
+
+    app, demos = typer.Typer(), typer.Typer()
+    app.add_typer(demos, name="demos")
+    seen = []
+
+    @demos.command("record")
+    def record(ctx: typer.Context, n: int = 3, fast: bool = False, out: str = None):
+        seen.append(invoked_command(ctx))
+
+    for prog in ("dgail", "python -m dgail", "/venv/bin/python -m dgail"):
+        result = CliRunner().invoke(app, ["demos", "record", "--n", "5", "--fast"], prog_name=prog)
+        assert result.exit_code == 0, result.output
+    assert seen == ["dgail demos record --n 5 --fast"] * 3
