@@ -192,12 +192,28 @@ def _options(cfg: dict, prefix: str = "") -> dict:
     return out
 
 
+def _filled_options(cfg: dict, method: str) -> dict:
+    """The run's options, a field its config.json lacks (written before the field existed)
+    filled with its dataclass default, the behaviour from before the option; a config no method
+    reads is taken as it is."""
+    from dgail.configs import from_dict, to_dict
+    from dgail.methods import METHOD_NAMES, get_method
+
+    if method not in METHOD_NAMES:
+        return _options(cfg)
+    try:
+        full = to_dict(from_dict(type(get_method(method).default_config()), cfg))
+    except (DgailError, KeyError, TypeError, ValueError):
+        return _options(cfg)
+    return _options({**cfg, **full})
+
+
 def _mark_variants(infos: list[RunInfo]) -> None:
     """Runs that share task and setting but differ in other options (e.g. --demo-relabel, a
     discriminator learning rate) are different settings, not seeds of one: each gets, as
     'name=value' in its setting, the options where it departs from the value most of them share.
-    An option missing from some run's config (written before the option existed) is not
-    compared."""
+    A field a run's config.json lacks counts at its default (_filled_options); an option still
+    missing from some run's options (a config no method reads) is not compared."""
     groups: dict[tuple, list[RunInfo]] = {}
     for info in infos:
         groups.setdefault((info.task, info.setting), []).append(info)
@@ -286,7 +302,7 @@ def find_runs(paths: list[str | Path]) -> list[RunInfo]:
         infos.append(RunInfo(path, method, cfg["loop"]["task"], int(cfg["loop"]["seed"]),
                              cfg.get("zeta2"), cfg.get("zeta3"), cfg.get("num_demos"), frame,
                              _preset_label(cfg), at_defaults=at_method_defaults(cfg),
-                             options=_options(cfg)))
+                             options=_filled_options(cfg, method)))
     _mark_variants(infos)
     return infos
 
@@ -324,19 +340,25 @@ def plot_methods(groups: dict[str, list[Curve]], out: Path, title: str, beta: fl
 
 LEGEND_INSIDE = 12
 """Legend entries that fit inside the axes; a figure with more puts them below, in columns."""
+LEGEND_INSIDE_CHARS = 240
+"""Characters of legend text (entries x the longest label) that fit inside the axes: settings
+told apart by their options have long labels, and a few of them would cover the curves."""
+LEGEND_ONE_COLUMN = 50
+"""Labels longer than this many characters go below the axes one per line."""
 
 
 def place_legend(ax, fig) -> int:
-    """Inside the axes for up to LEGEND_INSIDE entries; below them, in two or three columns, for
-    more, the figure growing by the legend's height so the axes keep their size. Returns the
-    legend's number of columns."""
-    n = len(ax.get_legend_handles_labels()[1])
-    if n <= LEGEND_INSIDE:
+    """Inside the axes for up to LEGEND_INSIDE entries of short labels (returns 0); below them
+    otherwise, in one column for long labels, else two or three, the figure growing by the
+    legend's height so the axes keep their size (returns the number of columns)."""
+    labels = ax.get_legend_handles_labels()[1]
+    n, longest = len(labels), max(map(len, labels), default=0)
+    if n <= LEGEND_INSIDE and n * longest <= LEGEND_INSIDE_CHARS:
         ax.legend(loc="best", fontsize=8)
-        return 1
-    ncol = 2 if n <= 40 else 3
+        return 0
+    ncol = 1 if longest > LEGEND_ONE_COLUMN else 2 if n <= 40 else 3
     width, height = fig.get_size_inches()
-    fig.set_size_inches(width * (1 if ncol == 2 else 1.4), height + 0.13 * -(-n // ncol) + 0.4)
+    fig.set_size_inches(width * (1.4 if ncol == 3 else 1), height + 0.13 * -(-n // ncol) + 0.4)
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=ncol, fontsize=6,
               frameon=False)
     return ncol

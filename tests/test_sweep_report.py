@@ -167,10 +167,14 @@ def test_report_tells_runs_apart_by_the_options_they_differ_in(tmp_path):
     from dgail.runs import RunDir
 
     options = {"base-s0": {}, "base-s1": {"seed": 1}, "relabel-s0": {"demo_relabel": 0.5},
-               "slow-d-s0": {"disc_lr": 2e-4}, "fast-s0": {"compile_updates": True}}
+               "slow-d-s0": {"disc_lr": 2e-4}, "fast-s0": {"compile_updates": True},
+               "old-s2": {"seed": 2}, "sat-s0": {"log_eps": 1e-8},
+               "mu-s0": {"disc_gen_action": "policy"}}
     for name, opts in options.items():
-        config = to_dict(build_config("dgail", "push", opts, demos="/somewhere/push.h5",
-                                      preset="paper"))
+        config = {"method": "dgail", **to_dict(build_config(
+            "dgail", "push", opts, demos="/somewhere/push.h5", preset="paper"))}
+        if name.startswith("old"):  # written before the two readings' options existed
+            del config["disc_gen_action"], config["disc"]["log_eps"]
         run = RunDir.create(tmp_path / name, config, command=f"dgail train ({name})")
         run.append_metrics({"epoch": 0, "episodes": 150, "eval/success_rate": 0.5,
                             "time/wall_s": 1.0})
@@ -180,6 +184,11 @@ def test_report_tells_runs_apart_by_the_options_they_differ_in(tmp_path):
     assert settings["fast-s0"] == (base, 0)  # compiled updates: the same setting
     assert settings["relabel-s0"][0] == f"{base} demo_relabel=0.5"
     assert settings["slow-d-s0"][0] == f"{base} disc.lr=0.0002"
+    # a config without an option counts at its default (the behaviour from before the option):
+    # still a seed of the base setting, and the runs that set the option are told apart from it
+    assert settings["old-s2"] == (base, 2)
+    assert settings["sat-s0"][0] == f"{base} disc.log_eps=1e-08"
+    assert settings["mu-s0"][0] == f"{base} disc_gen_action=policy"
 
 
 def test_experiment_iv_draws_each_method_at_its_defaults_for_each_number_of_demos(tmp_path):
@@ -243,22 +252,25 @@ def test_experiment_iv_figure_labels_points_with_their_epochs_only_where_a_line_
 
 
 def test_a_figure_with_many_runs_puts_its_legend_below_the_axes_and_grows_to_keep_them():
-    """Up to LEGEND_INSIDE entries the legend sits inside the axes; beyond, it goes below in
-    columns and the figure grows, so the axes are not squeezed by the legend."""
+    """Up to LEGEND_INSIDE entries of short labels the legend sits inside the axes; beyond, or
+    with a few long labels (settings told apart by their options), it goes below in columns (one
+    for long labels) and the figure grows, so the axes are not squeezed by the legend."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from dgail.report import LEGEND_INSIDE, place_legend
 
-    for n, ncol in ((3, 1), (LEGEND_INSIDE + 1, 2), (41, 3)):
+    long = "dgail paper k=1.5 z2=20 z3=1 n=1000 disc_gen_action=demo-states run"
+    for n, name, ncol in ((3, "run", 0), (LEGEND_INSIDE + 1, "run", 2), (41, "run", 3),
+                          (2, long, 0), (6, long, 1)):
         fig, ax = plt.subplots(figsize=(7, 4.2))
         for i in range(n):
-            ax.plot([0, 1], [i, i], label=f"run {i}")
+            ax.plot([0, 1], [i, i], label=f"{name} {i}")
         assert place_legend(ax, fig) == ncol
         legend = ax.get_legend()
-        assert len(legend.get_texts()) == n and legend._ncols == ncol
-        assert (fig.get_size_inches()[1] == 4.2) == (ncol == 1)
+        assert len(legend.get_texts()) == n and legend._ncols == max(ncol, 1)
+        assert (fig.get_size_inches()[1] == 4.2) == (ncol == 0)
         fig.tight_layout()
         assert ax.get_position().height * fig.get_size_inches()[1] > 2.5  # inches of plot left
         plt.close(fig)
