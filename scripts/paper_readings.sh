@@ -30,6 +30,7 @@ declare -A runs=(
   [dgail-push-paper-minibatch-cycle-s0]="push-clean-n1000-s0.h5 | preset | --env push --minibatch-per cycle"
   [dgail-push-paper-relative-demos10k-logeps1e-8-s0]="push-clean-n10000-s0.h5 | preset | --env push --input-frame relative --num-demos 10000 --log-eps 1e-8"
   [dgail-push-paper-relative-demos10k-logit-s0]="push-clean-n10000-s0.h5 | preset | --env push --input-frame relative --num-demos 10000 --reward-form logit"
+  [dgail-push-paper-relative-demos10k-pretrain10k-s0]="push-clean-n10000-s0.h5 | preset | --env push --input-frame relative --num-demos 10000 --pretrain-steps 10000"
   [dgail-pick-and-place-paper-clip10-s0]="pnp-clean-n1000-s0.h5 | preset | --env pick-and-place --norm-clip 10"
   [dgail-pick-and-place-paper-clip10-logeps1e-8-s0]="pnp-clean-n1000-s0.h5 | preset | --env pick-and-place --norm-clip 10 --log-eps 1e-8"
   [dgail-push-paper-clip10-logeps1e-8-s0]="push-clean-n1000-s0.h5 | preset100 | --env push --seed 0 --norm-clip 10 --log-eps 1e-8"
