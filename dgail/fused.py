@@ -254,6 +254,9 @@ class CompiledDGAIL:
         if cfg.disc.grad_penalty > 0:
             raise DgailError("--compile does not support the discriminator's gradient penalty: "
                              "drop --grad-penalty or --compile")
+        if cfg.minibatch_per != "iteration":  # the graph computes each iteration's own reward
+            raise DgailError("--compile does not support --minibatch-per cycle: drop --compile "
+                             "or --minibatch-per")
         self.trainer = trainer
         lo, hi = trainer.agent.config.resolved_target_clip()
         self.settings = {

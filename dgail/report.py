@@ -192,18 +192,24 @@ def _options(cfg: dict, prefix: str = "") -> dict:
     return out
 
 
-def _filled_options(cfg: dict, method: str) -> dict:
-    """The run's options, a field its config.json lacks (written before the field existed)
-    filled with its dataclass default, the behaviour from before the option; a config no method
-    reads is taken as it is."""
+def _filled(cfg: dict, cls) -> dict:
+    """config.json as `cls` reads it: a field it lacks (written before the field existed) at
+    its dataclass default, the behaviour from before the option."""
     from dgail.configs import from_dict, to_dict
+
+    return to_dict(from_dict(cls, cfg))
+
+
+def _filled_options(cfg: dict, method: str) -> dict:
+    """The run's options with the fields its config.json lacks filled (_filled); a config no
+    method reads is taken as it is."""
     from dgail.methods import METHOD_NAMES, get_method
 
     if method not in METHOD_NAMES:
         return _options(cfg)
     try:
-        full = to_dict(from_dict(type(get_method(method).default_config()), cfg))
-    except (DgailError, KeyError, TypeError, ValueError):
+        full = _filled(cfg, type(get_method(method).default_config()))
+    except DgailError:
         return _options(cfg)
     return _options({**cfg, **full})
 
@@ -258,7 +264,7 @@ def at_method_defaults(cfg: dict) -> bool:
     (seed, epochs, workers, ...) and PER_MACHINE. A field missing from the run's
     config (written before the field existed) counts at its dataclass default, the behaviour
     from before the option. A run built with a preset is not at the defaults."""
-    from dgail.configs import from_dict, to_dict
+    from dgail.configs import to_dict
     from dgail.methods import METHOD_NAMES, build_config
 
     method, n = cfg.get("method"), cfg.get("num_demos")
@@ -269,7 +275,7 @@ def at_method_defaults(cfg: dict) -> bool:
                                demos=cfg.get("demos"), n_demos=n)
     except DgailError:
         return False
-    ours = _options({"method": method, **to_dict(from_dict(type(default), cfg))})
+    ours = _options({"method": method, **_filled(cfg, type(default))})
     theirs = _options({"method": method, **to_dict(default)})
     return all(ours[k] == theirs[k] for k in theirs if k not in PER_MACHINE)
 

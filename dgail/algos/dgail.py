@@ -168,9 +168,6 @@ class DGAIL(Trainer):
                                             demo_rows=lambda: self.demo_rows))
         self.compiled = None
         if self.loop.ddpg.compile_updates:
-            if config.minibatch_per != "iteration":
-                raise DgailError("--minibatch-per cycle runs the eager update only: drop "
-                                 "--compile or --minibatch-per")
             from dgail.fused import CompiledDGAIL
 
             self.compiled = CompiledDGAIL(self)
