@@ -9,6 +9,7 @@
 #   bash scripts/paper_readings.sh ROOT --list              # the names and their options
 #
 # ROOT/demos/ holds the demonstrations (recorded on first use), ROOT/runs/<NAME>/ the runs.
+# EXTRA="--compile" adds options to a new run (config.json records them; a resume reuses them).
 # Two invocations with different names use the two cores of a 2-core machine.
 set -euo pipefail
 root=${1:?usage: paper_readings.sh ROOT NAME [NAME ...] | --list}
@@ -70,7 +71,7 @@ record() {  # demos/FILE: recorded once (a .parts directory resumes)
 for name in "$@"; do
   IFS='|' read -r file start rest <<< "${runs[$name]}"
   file=${file// /}
-  read -ra options <<< "${base[${start// /}]} $rest"
+  read -ra options <<< "${base[${start// /}]} $rest ${EXTRA:-}"
   record "$file"
   run=runs/$name
   if [ -f "$run/config.json" ]; then
