@@ -35,11 +35,13 @@ def _heldout(run: Path) -> str:
     doc = heldout_doc(run)
     if doc is None:
         return "not evaluated"
-    out = doc.get("outcomes", {})
-    return (f"{100 * doc['success_rate']:.1f} % (epoch {doc['checkpoint_epoch']}), any step "
-            f"{100 * doc['ever_success_rate']:.1f} %, {out.get('lost_after_success')} of "
-            f"{out.get('failures')} failures met the goal and left it, "
-            f"{out.get('final_distance_cm_median_of_failures', float('nan')):.1f} cm")
+    text = (f"{100 * doc['success_rate']:.1f} % (epoch {doc['checkpoint_epoch']}), any step "
+            f"{100 * doc['ever_success_rate']:.1f} %")
+    out = doc.get("outcomes")
+    if not out:  # evaluations written before the outcome breakdown existed
+        return text
+    return (f"{text}, {out['lost_after_success']} of {out['failures']} failures met the goal and "
+            f"left it, {out['final_distance_cm_median_of_failures']:.1f} cm")
 
 
 def row(run: Path) -> str:
