@@ -43,6 +43,7 @@ declare -A runs=(
   [dgail-push-paper-relative-demos10k-logit-logeps1e-8-s0]="push-clean-n10000-s0.h5 | preset100 | --env push --seed 0 --input-frame relative --num-demos 10000 --reward-form logit --log-eps 1e-8"
   [dgail-push-paper-relative-demos10k-logit-rclip5-s0]="push-clean-n10000-s0.h5 | preset100 | --env push --seed 0 --input-frame relative --num-demos 10000 --reward-form logit --reward-clip 5"
   [dgail-push-paper-relative-demos10k-logit-actordemos-s0]="push-clean-n10000-s0.h5 | preset100 | --env push --seed 0 --input-frame relative --num-demos 10000 --reward-form logit --actor-on-demos"
+  [dgail-push-paper-relative-demos10k-logit-noise0.1-s0]="push-clean-n10000-s0.h5 | preset100 | --env push --seed 0 --input-frame relative --num-demos 10000 --reward-form logit --noise 0.1"
   [dgail-push-paper-relative-demos10k-logit-s1]="push-clean-n10000-s0.h5 | preset100 | --env push --seed 1 --input-frame relative --num-demos 10000 --reward-form logit"
   [dgail-pick-and-place-paper-relative-demos10k-logit-s0]="pnp-clean-n10000-s0.h5 | preset100 | --env pick-and-place --seed 0 --input-frame relative --num-demos 10000 --reward-form logit"
   [dgail-pick-and-place-paper-relative-demos10k-logit-s1]="pnp-clean-n10000-s0.h5 | preset100 | --env pick-and-place --seed 1 --input-frame relative --num-demos 10000 --reward-form logit"
