@@ -1,6 +1,6 @@
 """Rows of RESULTS' "The paper's open readings" tables from run directories.
 
-    python scripts/readings_table.py RUN [RUN ...] [--checkpoint last|epoch-N]
+    python scripts/readings_table.py RUN [RUN ...] [--checkpoint last|best|epoch-N]
 
 Per run: epochs run; success / EWMA on the monitor tasks at epochs 10, 20, 30, 40; the mean
 success over epochs 21-30 and 21-40 and the mean success at any step over 21-40; D's accuracy and
@@ -14,12 +14,12 @@ left blank."""
 from __future__ import annotations
 
 import argparse
-import json
 import re
 from pathlib import Path
 
+from dgail.errors import DgailError
 from dgail.evaluation import heldout_json_path
-from dgail.runs import RunDir
+from dgail.runs import RunDir, read_json
 
 
 def epoch_mean(rows: list[dict], key: str, first: int, last: int) -> str:
@@ -47,7 +47,7 @@ def heldout_doc(run: Path, checkpoint: str | None = None) -> dict | None:
         else:
             return None
     path = heldout_json_path(run, checkpoint, 500, 0)
-    return json.loads(path.read_text()) if path.is_file() else None
+    return read_json(path) if path.is_file() else None
 
 
 def _heldout(run: Path, checkpoint: str | None = None) -> str:
@@ -64,7 +64,7 @@ def _heldout(run: Path, checkpoint: str | None = None) -> str:
 
 
 def row(run: Path, checkpoint: str | None = None) -> str:
-    rows = RunDir(run).metrics()
+    rows = RunDir.open(run).metrics()
     at = []
     for epoch in (10, 20, 30, 40):
         r = rows[epoch - 1] if epoch <= len(rows) else None  # epoch k: the k-th row
@@ -83,12 +83,13 @@ def row(run: Path, checkpoint: str | None = None) -> str:
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", type=Path, metavar="RUN")
-    parser.add_argument("--checkpoint", help="last or epoch-N (default: last, else the latest "
-                        "evaluated snapshot)")
+    parser.add_argument("--checkpoint", help="last, best or epoch-N (default: last, else the "
+                        "latest evaluated snapshot)")
     args = parser.parse_args()
     if args.checkpoint is not None and not re.fullmatch(r"last|best|epoch-\d+", args.checkpoint):
         parser.error(f"--checkpoint must be last, best or epoch-N, not {args.checkpoint!r}")
     for run in args.runs:
-        if not (run / "metrics.csv").is_file():
-            parser.error(f"{run}: not a run directory (no metrics.csv)")
-        print(row(run, args.checkpoint))
+        try:
+            print(row(run, args.checkpoint))
+        except DgailError as exc:
+            parser.error(str(exc))

@@ -17,13 +17,18 @@ def table(*args):
                           capture_output=True, text=True, cwd=ROOT)
 
 
-def heldout_cell(out) -> str:
+def cells(out) -> list[str]:
     assert out.returncode == 0, out.stderr
-    return out.stdout.strip().strip("|").split("|")[-1].strip()
+    return [c.strip() for c in out.stdout.strip().strip("|").split("|")]
+
+
+def heldout_cell(out) -> str:
+    return cells(out)[-1]
 
 
 def make_run(path: Path, epochs: int) -> Path:
     path.mkdir()
+    (path / "config.json").write_text("{}")
     with open(path / "metrics.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(KEYS)
@@ -46,8 +51,8 @@ def test_it_reads_the_latest_snapshot_then_last_then_the_one_asked_for(tmp_path)
     write_heldout(run, "epoch-9", 10, 0.5)
     write_heldout(run, "epoch-19", 20, 0.75)
     out = table(run)
-    cells = [c.strip() for c in out.stdout.strip().strip("|").split("|")]
-    assert cells[:2] == ["dgail-push-x-s0", "30"] and cells[-3:-1] == ["0.9900", "129"]
+    row = cells(out)
+    assert row[:2] == ["dgail-push-x-s0", "30"] and row[-3:-1] == ["0.9900", "129"]
     # the latest snapshot (epoch-19 after epoch-9, by number), with its outcome breakdown
     assert heldout_cell(out) == ("75.0 % (epoch 20), any step 75.0 %, 2 of 7 failures met the "
                                  "goal and left it, 6.3 cm")
