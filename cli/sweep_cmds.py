@@ -27,7 +27,7 @@ def sweep(
                    "ddpg-gail, ddpg-her x 4 seeds), methods (the paper's five) or demos "
                    "(Exp. IV: bc, dgail, ddpgfd x 10-10000 demos)."),
     preset: Optional[str] = typer.Option(
-        None, help="The `dgail train --preset` of every job (paper). A grid's name here "
+        None, help="The `dgail train --preset` of every job (paper, paper-plus). A grid's name here "
                    "selects that grid, as --grid does."),
     methods: Optional[str] = typer.Option(None, help="Comma-separated methods."),
     tasks: str = typer.Option("push", help="Comma-separated tasks."),

@@ -35,8 +35,10 @@ def train(
     seed: int = typer.Option(0),
     preset: Optional[str] = typer.Option(
         None, help="'paper': the paper's settings (section 4.2, eqs. 12-16) and the HER "
-                   "baselines' schedule where it is silent (docs/methods.md); options given "
-                   "beside it override it."),
+                   "baselines' schedule where it is silent (docs/methods.md); 'paper-plus': "
+                   "the same with dgail's four measured departures that reach the paper's "
+                   "figures (relative inputs, 10 000 demos, log-odds reward, noise 0.1); "
+                   "options given beside it override it."),
     zeta1: Optional[float] = _opt("Weight of -Q in the actor loss (dgail: 1)."),
     zeta2: Optional[float] = _opt("Weight of the IM loss -log D(s, mu(s)) (dgail: 20)."),
     zeta3: Optional[float] = _opt("Weight of the action loss (dgail: 1)."),

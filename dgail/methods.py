@@ -284,7 +284,23 @@ def paper_settings(method: str, k: float = PAPER_WORKERS) -> dict[str, Any]:
     }[method]
 
 
-PRESETS = {"paper": paper_settings}
+PAPER_PLUS = {"loop.ddpg.input_frame": "relative", "num_demos": 10_000,
+              "disc.reward_form": "logit", "noise_eps": 0.1}
+"""What `--preset paper-plus` changes in `--preset paper` for dgail: the smallest measured set of
+departures that reaches the paper's DGAIL figures on both tasks (docs/methods.md, "--preset
+paper-plus"): goal-relative inputs, 10 000 demonstrations, D's log-odds as the reward and
+exploration noise 0.1 (the paper gives DGAIL's no value; the preset's 0.2 is the HER
+baselines')."""
+
+
+def paper_plus_settings(method: str, k: float = PAPER_WORKERS) -> dict[str, Any]:
+    """Config field -> value of `--preset paper-plus`: `--preset paper` with PAPER_PLUS for dgail;
+    the other methods keep the paper preset (their departures were not measured)."""
+    settings = paper_settings(method, k)
+    return {**settings, **PAPER_PLUS} if method == "dgail" else settings
+
+
+PRESETS = {"paper": paper_settings, "paper-plus": paper_plus_settings}
 """`dgail train --preset NAME`: method -> config field values, applied before the options."""
 
 

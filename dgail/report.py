@@ -248,14 +248,14 @@ def _value(v) -> str:
 
 
 def _preset_label(cfg: dict) -> str | None:
-    """'paper k=<episodes per epoch / 100>' for a run built with --preset paper, else the
-    preset's name (None without one)."""
+    """'paper k=<episodes per epoch / 100>' for a run built with --preset paper ('paper-plus
+    k=...' with --preset paper-plus), else the preset's name (None without one)."""
     preset = cfg["loop"].get("preset")
-    if preset != "paper":
+    if preset not in ("paper", "paper-plus"):
         return preset
     loop = cfg["loop"]
     per_cycle = loop["n_envs"] * cfg.get("rollouts_per_cycle", 1) * cfg.get("n_steps", 50) // 50
-    return f"paper k={per_cycle * loop['cycles_per_epoch'] / 100:g}"
+    return f"{preset} k={per_cycle * loop['cycles_per_epoch'] / 100:g}"
 
 
 def at_method_defaults(cfg: dict) -> bool:

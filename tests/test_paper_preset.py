@@ -142,3 +142,60 @@ def test_sweep_passes_the_preset_to_every_job_and_keeps_the_grids_first_spelling
     assert result.exit_code == 0 and "dgail/push/paper-s3" in result.output
     result = cli("sweep", "--preset", "nope", "--dry-run")
     assert result.exit_code == 2 and "--grid" in result.output
+
+
+def _flat(config, prefix=""):
+    from dgail.configs import to_dict
+
+    out = {}
+    for key, value in (to_dict(config) if not isinstance(config, dict) else config).items():
+        if isinstance(value, dict):
+            out.update(_flat(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def test_paper_plus_is_the_paper_preset_with_dgails_four_departures_only():
+    from dgail.methods import PAPER_PLUS
+
+    paper = _flat(build_config("dgail", "push", {}, demos="d.h5", preset="paper"))
+    plus = _flat(build_config("dgail", "push", {}, demos="d.h5", preset="paper-plus"))
+    changed = {k for k in paper if paper[k] != plus[k]}
+    # the critic's target range follows from the reward's (log-odds: unbounded above)
+    assert changed == set(PAPER_PLUS) | {"loop.preset", "loop.ddpg.target_clip"}
+    assert (plus["loop.ddpg.input_frame"], plus["num_demos"], plus["disc.reward_form"],
+            plus["noise_eps"]) == ("relative", 10_000, "logit", 0.1)
+    assert plus["loop.preset"] == "paper-plus"
+    # an option given beside it still wins
+    given = build_config("dgail", "push", {"noise": 0.2}, demos="d.h5", preset="paper-plus")
+    assert given.noise_eps == 0.2 and given.disc.reward_form == "logit"
+    for method in methods_mod.METHOD_NAMES:  # the baselines keep the paper preset
+        if method == "dgail":
+            continue
+        a = _flat(build_config(method, "push", {}, demos="d.h5", preset="paper"))
+        b = _flat(build_config(method, "push", {}, demos="d.h5", preset="paper-plus"))
+        assert {k for k in a if a[k] != b[k]} == {"loop.preset"}, method
+
+
+@pytest.mark.slow
+def test_a_paper_plus_run_records_its_preset_and_the_report_names_it(
+        tmp_path, demo_file, cli, monkeypatch):
+    def small(method):
+        return {**methods_mod.paper_plus_settings(method), "loop.ddpg.hidden": (16,),
+                "disc.hidden": (16,), "loop.cycles_per_epoch": 2}
+
+    monkeypatch.setitem(methods_mod.PRESETS, "paper-plus", small)
+    run = tmp_path / "run"
+    result = cli("train", "--method", "dgail", "--preset", "paper-plus", "--demos", demo_file,
+                 "--num-demos", "6", "--epochs", "1", "--test-episodes", "2", "--workers", "0",
+                 "--run-dir", run)
+    assert result.exit_code == 0, result.output
+    config = json.loads((run / "config.json").read_text())
+    assert config["loop"]["preset"] == "paper-plus" and config["noise_eps"] == 0.1
+    assert config["loop"]["ddpg"]["input_frame"] == "relative"
+    assert config["disc"]["reward_form"] == "logit" and config["num_demos"] == 6
+    from dgail.report import find_runs
+
+    per_epoch = 2 * K * 2  # 2k episodes per cycle, two cycles
+    assert find_runs([run])[0].label == f"dgail relative log-odds paper-plus k={per_epoch / 100:g}"
