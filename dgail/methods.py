@@ -289,7 +289,7 @@ PAPER_PLUS = {"loop.ddpg.input_frame": "relative", "num_demos": 10_000,
 """What `--preset paper-plus` changes in `--preset paper` for dgail: the smallest measured set of
 departures that reaches the paper's DGAIL figures on both tasks (docs/methods.md, "--preset
 paper-plus"): goal-relative inputs, 10 000 demonstrations, D's log-odds as the reward and
-exploration noise 0.1 (the paper gives DGAIL's no value; the preset's 0.2 is the HER
+exploration noise 0.1 (the paper gives DGAIL no value; the preset's 0.2 is the HER
 baselines')."""
 
 
