@@ -92,6 +92,12 @@ def train(
         "bc, dgail, ddpgfd: turn each sampled demo pair about the vertical axis through its "
         "block: 'c4' (quarter turns), 'so2' (any angle) or 'none' (default; bc and dgail below "
         "1000 demos: c4).", "--demo-rotate"),
+    demo_failures: Optional[str] = _opt(
+        "dgail: 'relabel' gives each demonstration that misses its goal the goal it did reach "
+        "(its final achieved goal), 'keep' (default) leaves it as recorded.", "--demo-failures"),
+    demo_idle: Optional[str] = _opt(
+        "dgail: 'skip' learns from no idle step (no motion, gripper unchanged) taken before a "
+        "demonstration reaches its goal, 'keep' (default) from every step.", "--demo-idle"),
     gen_relabel: Optional[float] = _opt("dgail: the same 'future' relabelling of the generator's "
                                         "transitions for D and the critic (0).", "--gen-relabel"),
     demo_ratio: Optional[float] = _opt("Demo samples per exploration sample (1).", "--demo-ratio"),

@@ -135,6 +135,19 @@ def task_spec(task: str) -> TaskSpec:
     return _SPEC_CACHE[task]
 
 
+_THRESHOLD_CACHE: dict[str, float] = {}
+
+
+def success_threshold(task: str) -> float:
+    """The task's success test: the achieved goal within this many metres of the goal (Fetch's
+    `distance_threshold`, read from a real env)."""
+    if task not in _THRESHOLD_CACHE:
+        env = make_env(task)
+        _THRESHOLD_CACHE[task] = float(env.unwrapped.distance_threshold)
+        env.close()
+    return _THRESHOLD_CACHE[task]
+
+
 def flatten_input(obs: np.ndarray, goal: np.ndarray) -> np.ndarray:
     """s|g: observation and desired goal concatenated on the last axis."""
     return np.concatenate([obs, goal], axis=-1)

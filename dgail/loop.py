@@ -20,7 +20,9 @@ from dgail import __version__
 from dgail.configs import from_dict, to_dict
 from dgail.checkpoints import (load_module, load_optimizer, policy_meta,
                                read_checkpoint, save_checkpoint)
-from dgail.envs import EPISODE_STEPS, VecEnv, rollout, task_seeds, task_spec
+from dgail.data.imperfect import moving_steps, relabel_failures
+from dgail.envs import (EPISODE_STEPS, VecEnv, rollout, success_threshold, task_seeds,
+                        task_spec)
 from dgail.errors import DgailError
 from dgail.evaluation import evaluate_policy, ewma
 from dgail.nets import flush_denormals
@@ -193,7 +195,17 @@ class Trainer:
     def use_demos(self, demos, num_demos: int | None) -> None:
         """Demonstrations as `self.demo_buffer` (checked against the task), their success rate
         for the metrics, and their statistics in the agent's input normalisers."""
+        failures = getattr(self.config, "demo_failures", "keep")
+        idle = getattr(self.config, "demo_idle", "keep")
+        recorded = demos
+        if failures == "relabel":  # dgail.data.imperfect: every episode a valid demonstration
+            demos, _ = relabel_failures(demos, success_threshold(self.loop.task))
         self.demo_buffer, self.demo_success_rate = demo_replay(demos, self.loop.task, num_demos)
+        if demos is not recorded:  # the success rate as recorded, for the metrics
+            self.demo_success_rate = float(recorded.success[:len(self.demo_buffer)].mean())
+        if idle == "skip":  # learn from the steps that move (and all from the goal's reaching)
+            keep = moving_steps(demos, success_threshold(self.loop.task))
+            self.demo_buffer.keep_rows(keep[:len(self.demo_buffer)])
         data = self.demo_buffer.data
         self.agent.update_normalizers(data["observation"], data["desired_goal"])
 

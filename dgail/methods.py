@@ -105,6 +105,7 @@ DGAIL_OPTIONS = {
     "bc_weight": "bc_weight", "q_filter": "bc_q_filter", "im_rows": "im_rows",
     "target_updates": "target_updates", "pretrain_steps": "pretrain_steps",
     "demo_relabel": "demo_relabel", "gen_relabel": "gen_relabel", "demo_rotate": "demo_rotate",
+    "demo_failures": "demo_failures", "demo_idle": "demo_idle",
 }
 DDPG_GAIL_OPTIONS = {k: v for k, v in DGAIL_OPTIONS.items()
                      if k not in ("zeta2", "zeta3", "actor_on_demos", "action_loss_mean",

@@ -51,6 +51,19 @@ def draw_transitions(n_episodes: int, horizon: int, batch_size: int, rng: np.ran
     return Draw(ep, t, relabel, future_t)
 
 
+def draw_from_rows(rows: np.ndarray, horizon: int, batch_size: int, rng: np.random.Generator,
+                   future_p: float = 0.0) -> Draw:
+    """As draw_transitions, but uniform over the flat (episode * horizon + t) indices `rows`
+    only; relabelling 'future' as there."""
+    if len(rows) == 0:
+        raise ValueError("cannot sample from an empty set of rows")
+    pick = rows[rng.integers(0, len(rows), size=batch_size)]
+    ep, t = pick // horizon, pick % horizon
+    relabel = rng.random(batch_size) < future_p
+    future_t = t + 1 + (rng.random(batch_size) * (horizon - t)).astype(np.int64)
+    return Draw(ep, t, relabel, future_t)
+
+
 def gather_transitions(episodes: dict[str, np.ndarray], draws: Draw | Sequence[Draw],
                        compute_reward: ComputeReward | None = None) -> dict[str, np.ndarray]:
     """The transitions of one or several draws, their rows one draw after another: obs, obs_next,
@@ -93,10 +106,11 @@ def sample_transitions(
 
 
 class EpisodeReplay:
-    """A ring buffer of whole episodes."""
+    """A ring buffer of whole episodes; `keep_rows` restricts sampling to some of its steps."""
 
     def __init__(self, capacity: int, horizon: int, dims: dict[str, int]):
         self.capacity, self.horizon = capacity, horizon
+        self.rows: np.ndarray | None = None  # flat (episode * horizon + t) indices drawn from
         self.data = {
             key: np.zeros((capacity, horizon + (1 if is_state else 0), dims[key]), np.float32)
             for key, is_state in EPISODE_KEYS.items()
@@ -107,6 +121,8 @@ class EpisodeReplay:
         return min(self.total_stored, self.capacity)
 
     def store(self, episodes: dict[str, np.ndarray]) -> None:
+        if self.rows is not None:
+            raise ValueError("a buffer restricted to some rows takes no more episodes")
         n = episodes["action"].shape[0]
         idx = (self.total_stored + np.arange(n)) % self.capacity
         for key in EPISODE_KEYS:
@@ -120,9 +136,18 @@ class EpisodeReplay:
         return {key: arr[idx] for key, arr in self.data.items()}
 
     def sample(self, batch_size, rng, future_p=0.0, compute_reward=None) -> dict[str, np.ndarray]:
-        return sample_transitions(self.data, len(self), batch_size, rng, future_p, compute_reward)
+        return gather_transitions(self.data, self.draw(batch_size, rng, future_p), compute_reward)
+
+    def keep_rows(self, keep: np.ndarray) -> None:
+        """Draw only the steps where `keep` ((episodes stored, horizon) bool) is True; a fixed
+        buffer's concern (the demonstrations'), so nothing may be stored after it."""
+        if keep.shape != (len(self), self.horizon) or not keep.any():
+            raise ValueError(f"keep must be a ({len(self)}, {self.horizon}) mask with a True")
+        self.rows = np.flatnonzero(keep.reshape(-1))
 
     def draw(self, batch_size: int, rng: np.random.Generator, future_p: float = 0.0) -> Draw:
+        if self.rows is not None:
+            return draw_from_rows(self.rows, self.horizon, batch_size, rng, future_p)
         return draw_transitions(len(self), self.horizon, batch_size, rng, future_p)
 
     def gather(self, draws: Draw | Sequence[Draw],

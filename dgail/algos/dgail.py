@@ -22,6 +22,7 @@ from dataclasses import dataclass, field, replace
 import torch
 
 from dgail.configs import check_probability
+from dgail.data.imperfect import check_demo_handling
 from dgail.data import Demos
 from dgail.discriminator import Discriminator, DiscriminatorConfig
 from dgail.errors import DgailError
@@ -110,6 +111,14 @@ class DGAILConfig:
     """Beyond the paper: turn each sampled demonstration pair about the vertical axis through
     its block, 'c4' by a random quarter turn, 'so2' by a random angle (dgail.symmetry); 'none'
     = as recorded."""
+    demo_failures: str = "keep"
+    """Beyond the paper: 'relabel' gives each demonstration that misses its goal its final
+    achieved goal as the goal (dgail.data.imperfect: it shows how to reach that one); 'keep' =
+    as recorded."""
+    demo_idle: str = "keep"
+    """Beyond the paper: 'skip' leaves the idle steps a demonstration takes before reaching its
+    goal (no motion commanded, the gripper unchanged) out of every demonstration batch; 'keep'
+    = every step."""
     num_demos: int | None = None
     """Use only the first N demonstration episodes (None: all)."""
     demos: str | None = None
@@ -140,6 +149,7 @@ class DGAILConfig:
         check_probability("demo_relabel", self.demo_relabel)
         check_probability("gen_relabel", self.gen_relabel)
         check_rotation(self.demo_rotate)
+        check_demo_handling(self.demo_failures, self.demo_idle)
 
     def resolved(self) -> "DGAILConfig":
         """Fill the TD-target clip from the reward's range (the env's [-1/(1-g), 0] would be wrong)."""

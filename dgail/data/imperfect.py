@@ -1,0 +1,81 @@
+"""Imperfect demonstrations made usable: failed episodes relabelled with the goal they did reach,
+and the idle steps of stop-and-go demonstrations left out of what is learnt from.
+
+A demonstration of a goal-conditioned task that missed its goal still shows how to reach the goal
+it did reach: its block's final position. `relabel_failures` gives such an episode that final
+achieved goal as its desired goal at every step (Andrychowicz et al.'s hindsight, applied to the
+demonstrations once, at load time), so every episode becomes a valid demonstration.
+
+A person at a keyboard waits between key presses: steps with no motion before the task is done.
+`moving_steps` marks the steps worth learning from: every step but those idle ones (the waiting
+after success is kept: holding the block on the goal is what is demonstrated there).
+
+Pure numpy on `Demos`; the inputs are never modified.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from dgail.data.hdf5 import Demos
+
+DEMO_FAILURES = ("keep", "relabel")
+DEMO_IDLE = ("keep", "skip")
+
+IDLE_ACTION = 0.01
+"""A step is idle when every motion entry of its action (all but the gripper's) is below this
+in absolute value: 0.5 mm of commanded end-effector motion on a Fetch task."""
+
+
+def check_demo_handling(failures: str, idle: str) -> None:
+    """A config's demo_failures and demo_idle, or a clear error."""
+    from dgail.errors import DgailError
+
+    if failures not in DEMO_FAILURES:
+        raise DgailError(f"demo_failures must be one of {DEMO_FAILURES}, not {failures!r}")
+    if idle not in DEMO_IDLE:
+        raise DgailError(f"demo_idle must be one of {DEMO_IDLE}, not {idle!r}")
+
+
+def goal_reached(achieved: np.ndarray, desired: np.ndarray, threshold: float) -> np.ndarray:
+    """Fetch's success test, batched: the achieved goal within `threshold` metres of the goal."""
+    return np.linalg.norm(achieved - desired, axis=-1) < threshold
+
+
+def relabel_failures(demos: Demos, threshold: float) -> tuple[Demos, int]:
+    """`demos` with each episode that fails at its last step (the achieved goal farther than
+    `threshold` from the desired one, judged from the goals themselves, whatever the file's
+    metadata says) given its final achieved goal as the desired goal at every step, and its
+    per-step and final success recomputed; and how many episodes were relabelled."""
+    failed = ~goal_reached(demos.achieved_goals[:, -1], demos.desired_goals[:, -1], threshold)
+    if not failed.any():
+        return demos, 0
+    desired = demos.desired_goals.copy()
+    desired[failed] = demos.achieved_goals[failed, -1:, :]
+    # is_success[t] is the test after step t, on the achieved goal of state t + 1
+    is_success = goal_reached(demos.achieved_goals[:, 1:], desired[:, 1:], threshold)
+    is_success = np.where(failed[:, None], is_success, demos.is_success).astype(
+        demos.is_success.dtype)
+    success = np.where(failed, 1, np.asarray(demos.success)).astype(np.asarray(demos.success).dtype)
+    attrs = {**demos.attrs, "relabelled_failures": int(failed.sum()),
+             "success_rate_as_recorded": float(demos.attrs.get("success_rate", 1 - failed.mean()))}
+    attrs["success_rate"] = float(success.mean())
+    return dataclasses.replace(demos, desired_goals=desired, is_success=is_success,
+                               success=success, attrs=attrs), int(failed.sum())
+
+
+def moving_steps(demos: Demos, threshold: float) -> np.ndarray:
+    """(N, T) bool: the steps to learn from. False at an idle step (no motion commanded, the
+    gripper's command unchanged from the step before) taken before the episode's goal is first
+    reached; True everywhere else, so an episode keeps every step once its goal is reached."""
+    actions = demos.actions
+    still = np.all(np.abs(actions[..., :-1]) < IDLE_ACTION, axis=-1)
+    gripper = np.sign(actions[..., -1])
+    same_grip = np.ones_like(still)
+    same_grip[:, 1:] = gripper[:, 1:] == gripper[:, :-1]
+    # reached[t]: the goal is reached in state t (before step t is taken)
+    reached = goal_reached(demos.achieved_goals[:, :-1], demos.desired_goals[:, :-1], threshold)
+    done = np.maximum.accumulate(reached, axis=1)
+    return ~(still & same_grip & ~done)
