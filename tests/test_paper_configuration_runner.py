@@ -1,0 +1,58 @@
+"""The runner of the paper's experiments at its configuration: which runs it lists, what it
+counts as done, partial or to do, and the 50-epoch stage of the zeta ablation."""
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+spec = importlib.util.spec_from_file_location(
+    "paper_runner", ROOT / "experiments" / "paper-configuration" / "runner.py")
+runner = sys.modules["paper_runner"] = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(runner)
+
+
+def fake_run(root: Path, name: str, epochs: int, evals=()):
+    run = root / "runs" / name
+    (run / "eval").mkdir(parents=True)
+    (run / "config.json").write_text("{}")
+    rows = ["epoch,time/wall_s"] + [f"{i},{60.0 * (i + 1)}" for i in range(epochs)]
+    (run / "metrics.csv").write_text("\n".join(rows) + "\n")
+    for e in evals:
+        (run / "eval" / e).write_text(json.dumps({"success_rate": 0.9}))
+
+
+def test_the_issue_runs_in_order():
+    runs = runner.runs()
+    names = [r.name for r in runs]
+    assert len(names) == len(set(names)) == 44
+    assert [r.group for r in runs][:4] == ["1-seeds"] * 4
+    zeta = [r for r in runs if r.group == "3-zeta"]
+    assert len(zeta) == 20 and all(r.mse and r.stage_epochs == 50 for r in zeta)
+    z = next(r for r in zeta if r.name == "dgail-push-paper-plus-z2-0-z3-1-s0")
+    args = z.train_args(50)
+    assert args[args.index("--zeta2") + 1] == "0" and args[args.index("--epochs") + 1] == "50"
+    assert z.demos == "push-clean-n10000-s0.h5"
+    sgail = next(r for r in runs if r.method == "sgail")
+    assert "--compile" not in sgail.train_args(100) and sgail.demos.endswith("n1000-s0.h5")
+    her = next(r for r in runs if r.method == "ddpg-her")
+    assert her.demos is None
+
+
+def test_status_done_partial_todo_and_the_zeta_stage(tmp_path):
+    runs = runner.runs()
+    seed2 = runs[0]
+    fake_run(tmp_path, seed2.name, 100, ["heldout-last-n500-s0.json"])
+    # trained, one of its two held-out evaluations missing: still work to do
+    assert runner.status_of(seed2, tmp_path, runs)[0] == "partial"
+    (tmp_path / "runs" / seed2.name / "eval" / "heldout-last-n500-s1.json").write_text("{}")
+    assert runner.status_of(seed2, tmp_path, runs) == ("done", 100, 100)
+    zeta = [r for r in runs if r.group == "3-zeta"]
+    assert runner.status_of(zeta[0], tmp_path, runs) == ("to do", 0, 50)
+    for r in zeta[:-1]:
+        fake_run(tmp_path, r.name, 50)
+    assert runner.stage(zeta[0], tmp_path, runs) == 50  # one of the group is not at 50 yet
+    fake_run(tmp_path, zeta[-1].name, 50)
+    assert runner.stage(zeta[0], tmp_path, runs) == 100  # all at 50: on to 100
+    assert runner.epoch_seconds(tmp_path / "runs" / zeta[0].name) == 60.0
