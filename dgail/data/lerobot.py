@@ -26,8 +26,7 @@ import numpy as np
 
 from dgail.data.hdf5 import Demos, episode_stats, read_demos, read_frames
 from dgail.errors import DgailError
-
-FPS = 25
+from dgail.video import FPS
 META_FILE = "dgail.json"
 IMAGE_KEY = "observation.images."
 TASK_TEXT = {
@@ -234,7 +233,7 @@ def _video_index(root: Path, camera: str) -> tuple[dict, list[dict]]:
 def read_lerobot_frames(root: str | Path, episode: int, camera: str) -> np.ndarray:
     """Frames (T, H, W, 3) uint8 of one episode's camera video (decoded with PyAV): frame t
     is the scene at observation t, one per action."""
-    from dgail.render import read_video
+    from dgail.video import read_video
 
     root = Path(root)
     _, episodes = _video_index(root, camera)
