@@ -1,0 +1,121 @@
+"""Imperfect demonstrations (dgail.data.imperfect): failed episodes relabelled with the goal they
+reached, idle steps before the goal left out of sampling, and both in a real training."""
+
+import json
+
+import numpy as np
+import pytest
+
+from dgail.algos.dgail import DGAIL, DGAILConfig
+from dgail.configs import to_dict
+from dgail.data import read_demos
+from dgail.data.imperfect import moving_steps, relabel_failures
+from dgail.envs import RewardFn, success_threshold
+from dgail.errors import DgailError
+from dgail.loop import LoopConfig
+from dgail.replay import EpisodeReplay
+from dgail.runs import RunDir
+
+
+@pytest.fixture(scope="module")
+def keyboard_file(tmp_path_factory):
+    """Twelve real push episodes of the keyboard-style demonstrator (stop-and-go, some fail)."""
+    from dgail.data.record import RecordConfig, record_demos
+
+    path = tmp_path_factory.mktemp("kbd") / "keyboard.h5"
+    return record_demos(RecordConfig("push", 12, expert="keyboard", n_envs=12, workers=0), path)
+
+
+def test_failed_episodes_get_the_goal_they_reached(demo_file):
+    demos = read_demos(demo_file)
+    before = demos.desired_goals.copy()
+    failed = demos.success == 0
+    fixed, n = relabel_failures(demos, success_threshold("push"))
+    assert n == failed.sum() > 0
+    np.testing.assert_array_equal(demos.desired_goals, before)  # the input is not modified
+    final = demos.achieved_goals[failed, -1]
+    np.testing.assert_array_equal(fixed.desired_goals[failed], np.repeat(final[:, None], 51, 1))
+    np.testing.assert_array_equal(fixed.desired_goals[~failed], before[~failed])
+    # the env's own success test agrees: every relabelled episode now ends on its goal
+    reward = RewardFn("push")(fixed.achieved_goals[:, -1], fixed.desired_goals[:, -1])
+    assert (reward == 0).all() and (fixed.success == 1).all()
+    assert fixed.attrs["relabelled_failures"] == n and fixed.attrs["success_rate"] == 1.0
+    np.testing.assert_array_equal(fixed.is_success[:, -1], 1)
+
+
+def test_a_file_of_successes_is_left_as_it_is(keyboard_file):
+    demos = read_demos(keyboard_file)
+    keep = demos.success == 1
+    from dataclasses import replace
+
+    only = replace(demos, **{k: getattr(demos, k)[keep] for k in (
+        "observations", "achieved_goals", "desired_goals", "actions", "rewards", "is_success",
+        "eef_pos", "seeds", "success")})
+    same, n = relabel_failures(only, success_threshold("push"))
+    assert n == 0 and same is only
+
+
+def test_idle_steps_before_the_goal_are_left_out_and_holding_after_it_kept(keyboard_file):
+    demos = read_demos(keyboard_file)
+    keep = moving_steps(demos, success_threshold("push"))
+    assert keep.shape == demos.actions.shape[:2]
+    still = np.all(np.abs(demos.actions[..., :3]) < 1e-6, axis=-1)
+    moving = ~still
+    assert keep[moving].all()  # every step that moves is kept
+    assert not keep.all()  # the demonstrator waits between key presses: some are left out
+    for ep in np.flatnonzero(demos.success == 1):
+        first = int(np.flatnonzero(demos.is_success[ep])[0])  # step whose outcome is success
+        assert keep[ep, first + 1:].all()  # from the goal's reaching on: every step kept
+        dropped = np.flatnonzero(~keep[ep])
+        assert (dropped <= first).all() and still[ep, dropped].all()
+
+
+def test_replay_restricted_to_rows_draws_only_them():
+    buffer = EpisodeReplay(4, 5, {"observation": 2, "achieved_goal": 3, "desired_goal": 3,
+                                  "action": 4})
+    buffer.store({"observation": np.zeros((4, 6, 2)), "achieved_goal": np.zeros((4, 6, 3)),
+                  "desired_goal": np.zeros((4, 6, 3)), "action": np.zeros((4, 5, 4))})
+    keep = np.zeros((4, 5), bool)
+    keep[1, 2] = keep[3, 0] = keep[3, 4] = True
+    buffer.keep_rows(keep)
+    draw = buffer.draw(3000, np.random.default_rng(0), future_p=0.5)
+    assert set(zip(draw.ep.tolist(), draw.t.tolist())) == {(1, 2), (3, 0), (3, 4)}
+    assert (draw.future_t > draw.t).all() and (draw.future_t <= 5).all()
+    with pytest.raises(ValueError):
+        buffer.store({k: v[:1] for k, v in buffer.data.items()})
+
+
+def test_a_dgail_run_learns_from_relabelled_moving_steps(tmp_path, keyboard_file):
+    loop = LoopConfig(task="push", epochs=1, cycles_per_epoch=1, n_envs=2, workers=0,
+                      test_episodes=2, buffer_episodes=20)
+    config = DGAILConfig(loop=loop, updates_per_cycle=2, batch_size=64,
+                         demo_failures="relabel", demo_idle="skip").resolved()
+    demos = read_demos(keyboard_file)
+    trainer = DGAIL(config, RunDir.create(tmp_path / "run", to_dict(config)), demos)
+    buffer = trainer.demo_buffer
+    # the demonstration buffer holds relabelled goals and draws only the kept steps
+    fixed, _ = relabel_failures(demos, success_threshold("push"))
+    np.testing.assert_array_equal(buffer.data["desired_goal"], fixed.desired_goals)
+    keep = moving_steps(fixed, success_threshold("push"))
+    draw = buffer.draw(2000, np.random.default_rng(1))
+    assert keep[draw.ep, draw.t].all()
+    assert trainer.demo_success_rate == pytest.approx(float(demos.success.mean()))
+
+
+def test_bad_demo_handling_is_a_clear_error():
+    with pytest.raises(DgailError, match="demo_failures"):
+        DGAILConfig(demo_failures="drop")
+    with pytest.raises(DgailError, match="demo_idle"):
+        DGAILConfig(demo_idle="yes")
+
+
+def test_cli_records_the_choices(tmp_path, keyboard_file, cli):
+    tiny = ["--cycles", "1", "--n-envs", "2", "--updates", "2", "--batch-size", "16",
+            "--test-episodes", "2", "--buffer-episodes", "20", "--workers", "0",
+            "--pretrain-steps", "10"]
+    run = tmp_path / "run"
+    result = cli("train", "--demos", keyboard_file, "--epochs", "1", *tiny, "--run-dir", run,
+                 "--demo-failures", "relabel", "--demo-idle", "skip")
+    assert result.exit_code == 0, result.output
+    config = json.loads((run / "config.json").read_text())
+    assert config["demo_failures"] == "relabel" and config["demo_idle"] == "skip"
