@@ -248,20 +248,49 @@ def demos_validate(path: Path = typer.Argument(..., help="An .h5 file or a LeRob
 def demos_export(
     path: Path = typer.Argument(..., help="Demonstrations: an .h5 file or a LeRobot directory."),
     to: str = typer.Option("lerobot", "--to", help="Target format: lerobot, hdf5 or minari."),
-    out: Path = typer.Argument(..., help="Output: a LeRobot or Minari dataset directory, or an "
-                                         ".h5 file."),
+    out: Optional[Path] = typer.Argument(
+        None, help="Output: a LeRobot or Minari dataset directory, or an .h5 file (not with "
+                   "--install)."),
     repo_id: Optional[str] = typer.Option(None, "--repo-id", help="LeRobot repo id (local only)."),
     dataset_id: Optional[str] = typer.Option(
         None, "--dataset-id", help="--to minari: the dataset id (default: OUT's name, with -v0 "
-                                   "added unless it ends in -v<k>)."),
+                                   "added unless it ends in -v<k>; with --install "
+                                   "dgail/<task>/<PATH's name>-v0). With --install: "
+                                   "namespace/name-vN, e.g. dgail/push/expert-v0."),
+    install: bool = typer.Option(
+        False, "--install", help="--to minari: write the dataset into Minari's local datasets "
+                                 "root ($MINARI_DATASETS_PATH, else ~/.minari/datasets) under "
+                                 "--dataset-id, for minari.load_dataset(id), `minari list local` "
+                                 "and `minari show ID`; an existing id is refused."),
+    author: str = typer.Option("dgail", help="--to minari: the dataset's author (metadata)."),
+    author_email: Optional[str] = typer.Option(
+        None, "--author-email", help="--to minari: the author's email (metadata; default none)."),
     workers: int = typer.Option(2, help="--to hdf5: processes re-rendering camera frames."),
-    force: bool = typer.Option(False, help="Replace an existing output."),
+    force: bool = typer.Option(False, help="Replace an existing output (not with --install)."),
 ):
     """Export demonstrations: to LeRobot through the official `lerobot` package, to a Minari
-    dataset through the `minari` package, or to HDF5 (camera frames re-rendered from each
-    episode's seed and actions, lossless)."""
+    dataset through the `minari` package (a directory, or by id into Minari's local datasets
+    with --install), or to HDF5 (camera frames re-rendered from each episode's seed and
+    actions, lossless)."""
     from dgail.errors import DgailError
 
+    if install:
+        if to != "minari":
+            raise DgailError("--install is for --to minari (Minari's local datasets)")
+        if out is not None or force:
+            raise DgailError("--install writes into Minari's local datasets by --dataset-id: "
+                             "give no OUT, and no --force (an existing id is never replaced)")
+        from dgail.data.convert import install_minari
+
+        with console.status("writing the Minari dataset"):
+            dataset_id, where = install_minari(path, dataset_id, author=author,
+                                               author_email=author_email)
+        console.print(f"installed Minari dataset {dataset_id} at {where} "
+                      f"(minari.load_dataset('{dataset_id}'), minari show {dataset_id})")
+        print_info(where)
+        return
+    if out is None:
+        raise DgailError("give OUT, the dataset or file to write (or --to minari --install)")
     if to == "lerobot":
         from dgail.data.lerobot import export_lerobot
 
@@ -277,7 +306,8 @@ def demos_export(
         from dgail.data.convert import export_minari
 
         with console.status(f"writing {out}"):
-            export_minari(path, out, dataset_id=dataset_id, force=force)
+            export_minari(path, out, dataset_id=dataset_id, force=force, author=author,
+                          author_email=author_email)
         console.print(f"wrote Minari dataset {out} (minari.MinariDataset('{out}/data'))")
         print_info(out)
     else:

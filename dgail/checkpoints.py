@@ -220,6 +220,28 @@ class PolicyCheckpoint:
 
         return NumpyActor(self.actor, self.inputs)
 
+    def on_device(self, device: str):
+        """This policy for rollouts computing on torch `device` (a resolved name,
+        dgail.device.resolve_device): itself on the CPU (run as its numpy copy inside the env
+        workers), else a DeviceActor."""
+        return self if device == "cpu" else DeviceActor(self, device)
+
+
+class DeviceActor:
+    """A checkpoint's actor on a torch device (a GPU), called once per step for every env of a
+    rollout; the input pipeline stays on the CPU (numpy, as everywhere)."""
+
+    def __init__(self, policy: PolicyCheckpoint, device: str):
+        import copy
+
+        self.inputs, self.device = policy.inputs, torch.device(device)
+        self.actor = copy.deepcopy(policy.actor).to(self.device).eval()
+
+    @torch.no_grad()
+    def __call__(self, obs, goal):
+        x = torch.as_tensor(self.inputs(obs, goal), device=self.device)
+        return self.actor(x).float().cpu().numpy()
+
 
 def policy_meta(agent, extra: dict[str, Any] | None = None) -> dict[str, Any]:
     """The JSON part every checkpoint with an actor carries, so eval can rebuild the policy."""

@@ -89,19 +89,32 @@ def evaluate_policy(venv, policy, seeds: np.ndarray, breakdown: bool = False) ->
 
 
 def evaluate_checkpoint(policy: str, episodes: int = 100, seed: int = 0, task: str | None = None,
-                        n_envs: int = 20, workers: int | None = None) -> dict:
+                        n_envs: int = 20, workers: int | None = None,
+                        device: str = "cpu") -> dict:
     """Success statistics of a saved policy ('builtin:NAME', a checkpoint or a run directory)
-    on `episodes` held-out tasks (seeds never used while learning)."""
+    on `episodes` held-out tasks (seeds never used while learning), its actor computing on
+    `device` (dgail.device.resolve_device); the result records the device and the versions."""
     from dgail.checkpoints import PolicyCheckpoint, resolve_policy_path
+    from dgail.device import resolve_device
     from dgail.envs import VecEnv, task_seeds
 
+    device = resolve_device(device)
     loaded = PolicyCheckpoint(resolve_policy_path(policy), task)
     seeds = task_seeds("heldout", seed, episodes)
     with VecEnv(loaded.spec.task, min(n_envs, episodes), workers=workers) as venv:
-        stats = evaluate_policy(venv, loaded, seeds, breakdown=True)
+        stats = evaluate_policy(venv, loaded.on_device(device), seeds, breakdown=True)
     return {"task": loaded.spec.task, "policy": str(loaded.path),
             "checkpoint_epoch": loaded.epoch, "seed": seed,
-            "seed_range": [int(seeds.min()), int(seeds.max())], **stats}
+            "seed_range": [int(seeds.min()), int(seeds.max())], **stats,
+            **computed_with(device)}
+
+
+def computed_with(device: str) -> dict:
+    """Where and with what a result was computed: the torch device of the policy and the
+    versions of dgail, torch, mujoco, gymnasium, gymnasium_robotics and numpy."""
+    from dgail.versions import software_versions
+
+    return {"device": device, "versions": software_versions()}
 
 
 def heldout_json_path(run_dir, checkpoint: str | None, episodes: int, seed: int):
@@ -181,21 +194,25 @@ def compare_demos(demos, reference, episodes: int = 500) -> dict:
 
 
 def imitation_metrics(policy: str, demos, episodes: int = 500, n_envs: int = 20,
-                      workers: int | None = None, keep_trajectories: int = 3) -> dict:
+                      workers: int | None = None, keep_trajectories: int = 3,
+                      device: str = "cpu") -> dict:
     """Paper 4.3.2: run `policy` on the recorded tasks of the first `episodes` demonstrations
     (same reset seeds) and compare: trajectory MSE (cm^2), completion time (steps to first
-    success, never-completed = T), success rate; the same numbers for the demonstrations."""
+    success, never-completed = T), success rate; the same numbers for the demonstrations.
+    The actor computes on `device`; the result records it and the versions."""
     from dgail.checkpoints import PolicyCheckpoint, resolve_policy_path
+    from dgail.device import resolve_device
     from dgail.envs import VecEnv, rollout_tasks
     from dgail.errors import DgailError
 
+    device = resolve_device(device)
     loaded = PolicyCheckpoint(resolve_policy_path(policy), demos.task)
     n = min(episodes, demos.n_episodes)
     if n < 1:
         raise DgailError(f"{demos.path}: no episodes to compare against")
     seeds = demos.seeds[:n]
     with VecEnv(loaded.spec.task, min(n_envs, n), workers=workers) as venv:
-        out = rollout_tasks(venv, loaded, seeds)
+        out = rollout_tasks(venv, loaded.on_device(device), seeds)
     eef = out["observation"][..., :3]
     goals = out["desired_goal"][:, 0]
     if not np.allclose(goals, demos.desired_goals[:n, 0], atol=1e-6):
@@ -219,4 +236,5 @@ def imitation_metrics(policy: str, demos, episodes: int = 500, n_envs: int = 20,
         "demo_success_rate": demo_stats["success_rate"],
         "mse_readings": readings,
         "trajectories": trajectories,
+        **computed_with(device),
     }

@@ -13,6 +13,32 @@ TRAINING_ONLY = ("optimizers", "format_version", "rng", "extra", "replay_total")
 """Checkpoint metadata a policy file does not carry."""
 
 
+def check_target(out: str | Path, force: bool) -> Path:
+    """`out` as a Path, or a DgailError if it exists (without `force`) or is a directory."""
+    out = Path(out)
+    if out.is_dir():
+        raise DgailError(f"{out}: is a directory; give the file's path")
+    if out.exists() and not force:
+        raise DgailError(f"{out}: exists; pass --force to overwrite")
+    return out
+
+
+def check_norm_clip(norm_clip: float | None) -> None:
+    if norm_clip is not None and not norm_clip > 0:
+        raise DgailError(f"--norm-clip must be positive, not {norm_clip}")
+
+
+def source_policy_path(source: str | Path, checkpoint: str | None = None) -> Path:
+    """The checkpoint an export reads: of a run directory its `checkpoint` (best by default),
+    else `source` itself (a checkpoint file or builtin:NAME)."""
+    if Path(source).is_dir():
+        from dgail.runs import RunDir
+
+        RunDir.open(source)
+        return resolve_policy_path(source, checkpoint or "best")
+    return resolve_policy_path(source, checkpoint)
+
+
 def export_policy(source: str | Path, out: str | Path, episodes: int = 1000,
                   checkpoint: str | None = None, norm_clip: float | None = None,
                   force: bool = False) -> dict:
@@ -22,18 +48,9 @@ def export_policy(source: str | Path, out: str | Path, episodes: int = 1000,
     Nothing is written at `out` unless the whole export succeeds."""
     from dgail.evaluation import evaluate_checkpoint
 
-    source, out = Path(source), Path(out)
-    if out.exists() and not force:
-        raise DgailError(f"{out}: exists; pass --force to overwrite")
-    if norm_clip is not None and not norm_clip > 0:
-        raise DgailError(f"--norm-clip must be positive, not {norm_clip}")
-    if source.is_dir():
-        from dgail.runs import RunDir
-
-        RunDir.open(source)
-        path = resolve_policy_path(source, checkpoint or "best")
-    else:
-        path = resolve_policy_path(source, checkpoint)
+    source, out = Path(source), check_target(out, force)
+    check_norm_clip(norm_clip)
+    path = source_policy_path(source, checkpoint)
     policy = PolicyCheckpoint(path)
     meta = {k: v for k, v in policy.meta.items() if k not in TRAINING_ONLY}
     meta.update(kind="policy", source_run=str(source), source_checkpoint=str(path))

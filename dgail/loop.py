@@ -16,7 +16,7 @@ from typing import Any, Callable, Protocol
 import numpy as np
 import torch
 
-from dgail import __version__
+from dgail.versions import __version__
 from dgail.configs import from_dict, to_dict
 from dgail.checkpoints import (load_module, load_optimizer, policy_meta,
                                read_checkpoint, save_checkpoint)

@@ -147,3 +147,58 @@ def test_a_cuda_run_trains_resumes_on_the_cpu_and_its_policy_loads_anywhere(tmp_
         policy = PolicyCheckpoint(target / "checkpoints" / "last.safetensors")
         obs = read_demos(demo_file)
         assert np.isfinite(policy.act(obs.observations[:, 0], obs.desired_goals[:, 0])).all()
+
+
+def test_eval_records_its_device_and_versions_and_refuses_a_missing_gpu(tmp_path, demo_file,
+                                                                         cli):
+    import gymnasium
+    import gymnasium_robotics
+    import mujoco
+
+    import dgail
+
+    versions = {"dgail": dgail.__version__, "torch": torch.__version__,
+                "mujoco": mujoco.__version__, "gymnasium": gymnasium.__version__,
+                "gymnasium_robotics": gymnasium_robotics.__version__,
+                "numpy": np.__version__}
+    few = ["--episodes", "2", "--n-envs", "2", "--workers", "0"]
+    for extra in ([], ["--mse", "--demos", demo_file]):
+        out = tmp_path / f"eval{len(extra)}.json"
+        result = cli("eval", "builtin:dgail-push", *few, *extra, "--json", out)
+        assert result.exit_code == 0, result.output
+        doc = json.loads(out.read_text())
+        assert doc["device"] == "cpu" and doc["versions"] == versions
+    result = cli("eval", "builtin:dgail-push", *few, "--device", "tpu")
+    assert result.exit_code == 2 and "--device must be" in result.output
+    if not CUDA:
+        for name in ("cuda", "cuda:1"):
+            result = cli("eval", "builtin:dgail-push", *few, "--device", name, "--json",
+                         tmp_path / "gpu.json")
+            assert result.exit_code == 2, result.output
+            assert f"--device {name}: torch sees no CUDA device" in result.output
+        assert not (tmp_path / "gpu.json").exists()
+
+
+def test_the_per_step_torch_actor_acts_as_the_numpy_one(demo_file):
+    """The path `dgail eval --device cuda` takes (DeviceActor), here on the CPU."""
+    from dgail.checkpoints import DeviceActor, PolicyCheckpoint, resolve_policy_path
+
+    policy = PolicyCheckpoint(resolve_policy_path("builtin:dgail-push"))
+    assert policy.on_device("cpu") is policy
+    demos = read_demos(demo_file)
+    obs, goal = demos.observations.reshape(-1, 25), demos.desired_goals.reshape(-1, 3)
+    np.testing.assert_allclose(DeviceActor(policy, "cpu")(obs, goal),
+                               policy.numpy_policy()(obs, goal), atol=1e-5, rtol=0)
+
+
+@pytest.mark.skipif(not CUDA, reason="needs a CUDA device")
+def test_eval_on_cuda_scores_the_tasks_as_on_the_cpu(tmp_path, cli):
+    docs = {}
+    for device in ("cpu", "cuda"):
+        out = tmp_path / f"{device}.json"
+        result = cli("eval", "builtin:dgail-push", "--episodes", "20", "--device", device,
+                     "--json", out)
+        assert result.exit_code == 0, result.output
+        docs[device] = json.loads(out.read_text())
+    assert docs["cuda"]["device"] == "cuda"
+    assert abs(docs["cuda"]["success_rate"] - docs["cpu"]["success_rate"]) <= 0.05

@@ -1,9 +1,13 @@
 """Minari datasets: dgail's export read by minari's own loader, the round trip back to dgail, a
-dataset made with minari's DataCollector trained on, and a non-Fetch dataset refused."""
+dataset installed by id where minari's loader and CLI find it, a dataset made with minari's
+DataCollector trained on, and a non-Fetch dataset refused."""
 
 import hashlib
 import json
 import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -80,6 +84,65 @@ def test_cli_export_refuses_an_existing_target_and_writes_atomically(tmp_path, d
     assert (tmp_path / "fresh" / "data" / "metadata.json").is_file()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fresh", "taken"]  # no leftovers
     assert digest(demo_file) == before
+
+
+def test_install_puts_the_dataset_where_minari_finds_it_by_id(tmp_path, demo_file, cli,
+                                                             monkeypatch):
+    root = tmp_path / "datasets"
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(root))
+    result = cli("demos", "export", demo_file, "--to", "minari", "--install",
+                 "--author-email", "someone@example.org")
+    assert result.exit_code == 0, result.output
+    dataset_id = "dgail/push/scripted-v0"  # the default: dgail/<task>/<file name>-v0
+    assert dataset_id in result.output
+    dataset = minari.load_dataset(dataset_id)
+    ours = load_demos(demo_file)
+    assert dataset.total_episodes == ours.n_episodes == 6
+    assert dataset.spec.env_spec.id == "FetchPush-v4"
+    meta = dataset.storage.metadata
+    assert meta["author"] == {"dgail"} and meta["author_email"] == {"someone@example.org"}
+    assert meta["code_permalink"] == "dgail 0.1.0" and meta["algorithm_name"]
+    assert "6 demonstrations of FetchPush-v4" in meta["description"]
+    assert any(r.startswith("gymnasium-robotics") for r in meta["requirements"])
+    assert "ref_min_score" not in meta  # see dgail.data.minari.minari_metadata
+    assert json.loads(meta["eval_env_spec"])["id"] == "FetchPush-v4"
+    assert dataset_id in minari.list_local_datasets()
+    np.testing.assert_array_equal(load_demos(root / dataset_id).actions, ours.actions)
+    assert sorted(p.name for p in root.iterdir()) == ["dgail"]  # no build directory left
+    exe = Path(sys.executable).with_name("minari")
+    if exe.is_file():  # minari's own CLI, in a terminal wide enough for its tables
+        env = {**os.environ, "COLUMNS": "200"}
+        listed = subprocess.run([exe, "list", "local"], capture_output=True, text=True, env=env,
+                                timeout=120)
+        assert listed.returncode == 0 and dataset_id in listed.stdout, listed.stdout
+        shown = subprocess.run([exe, "show", dataset_id], capture_output=True, text=True,
+                               env=env, timeout=120)
+        assert shown.returncode == 0 and "FetchPush-v4" in shown.stdout, shown.stdout
+
+
+def test_install_refuses_a_taken_or_malformed_id_and_overwrites_nothing(tmp_path, demo_file,
+                                                                       cli, monkeypatch):
+    root = tmp_path / "datasets"
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(root))
+    taken = root / "dgail" / "push" / "mine-v0" / "data"
+    taken.mkdir(parents=True)
+    (taken / "metadata.json").write_text("{}")
+    for dataset_id, message in (("dgail/push/mine-v0", "exists already"),
+                                ("dgail/push/mine-v0/inner/x-v0", "not a namespace"),
+                                ("push-v0", "namespace/name-vN"),
+                                ("dgail/push/expert", "namespace/name-vN"),
+                                ("dgail/push/a b-v0", "namespace/name-vN"),
+                                ("../escape/x-v0", "namespace/name-vN")):
+        result = cli("demos", "export", demo_file, "--to", "minari", "--install",
+                     "--dataset-id", dataset_id)
+        assert result.exit_code == 2 and message in result.output, (dataset_id, result.output)
+    assert (taken / "metadata.json").read_text() == "{}"
+    assert sorted(str(p.relative_to(root)) for p in root.rglob("*")) == [
+        "dgail", "dgail/push", "dgail/push/mine-v0", "dgail/push/mine-v0/data",
+        "dgail/push/mine-v0/data/metadata.json"]
+    for extra in (["--to", "hdf5"], ["--to", "minari", str(tmp_path / "dir")]):
+        assert cli("demos", "export", demo_file, *extra, "--install").exit_code == 2
+    assert not (tmp_path / "dir").exists()
 
 
 def _collect(root, env_id, steps_policy, episodes, dataset_id):

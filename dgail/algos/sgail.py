@@ -66,7 +66,7 @@ class SGAILConfig:
 def _flat_env(task: str, normalize: InputPipeline):
     import gymnasium as gym
 
-    from dgail import envs
+    import dgail.envs as envs
 
     class FlatGoalObs(gym.ObservationWrapper):
         def __init__(self, env):

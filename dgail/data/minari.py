@@ -8,7 +8,9 @@ gave, terminations (never: Fetch tasks do not end early) and truncations (at the
 time limit), `infos["is_success"]` after the reset and after each step, the reset seed as the
 episode's seed, and the env spec, so `MinariDataset(DIR / "data").recover_environment()` makes
 the Fetch env again. DIR is a dataset directory: put it under `MINARI_DATASETS_PATH` as
-`<dataset_id>` for `minari.load_dataset(dataset_id)`.
+`<dataset_id>` for `minari.load_dataset(dataset_id)`, or let
+`dgail.data.convert.install_minari` (`dgail demos export FILE --to minari --install`) write it
+into Minari's local datasets root by id (namespace/name-vN). Metadata: `minari_metadata`.
 
 Read (`read_minari`): a local dataset directory (DIR or DIR/data); nothing is downloaded. Its
 env must be a Fetch task dgail knows. `is_success` comes from `infos["is_success"]` when the
@@ -141,6 +143,74 @@ def default_dataset_id(out: Path) -> str:
     """DIR's name if it is a Minari id (`name-v<k>`), else `<name>-v0`."""
     name = out.name
     return name if re.fullmatch(r"[\w.-]+-v\d+", name) else f"{name}-v0"
+
+
+INSTALL_ID_EXAMPLE = "dgail/push/expert-v0"
+
+
+def check_install_id(dataset_id: str) -> str:
+    """`dataset_id` if it is a Minari id with a namespace and a version (namespace/name-vN,
+    minari's own grammar: letters, digits, '-' and '_'), else a DgailError."""
+    from minari.dataset.minari_dataset import parse_dataset_id
+
+    require_minari()
+    try:
+        namespace, _, version = parse_dataset_id(dataset_id)
+    except (ValueError, TypeError):  # (0.5.4 raises TypeError on an id without -vN)
+        namespace = version = None
+    if namespace is None or version is None or "//" in dataset_id:
+        raise DgailError(f"--dataset-id {dataset_id!r}: a Minari id for --install is "
+                         f"namespace/name-vN, e.g. {INSTALL_ID_EXAMPLE} (letters, digits, - "
+                         f"and _; the namespace may have levels)")
+    return dataset_id
+
+
+def default_install_id(task: str, source: str | Path) -> str:
+    """dgail/<task>/<the source's name>-v0 (its own -v<k> kept), in Minari's grammar."""
+    name = Path(str(source).removeprefix(PREFIX).rstrip("/")).name
+    name = name.removesuffix(".h5").removesuffix(".hdf5")
+    name = re.sub(r"[^-\w]+", "-", name).strip("-_") or "demos"
+    return f"dgail/{task}/{default_dataset_id(Path(name))}"
+
+
+REQUIRED = ("gymnasium", "gymnasium-robotics", "mujoco")
+"""dgail's own requirements a dataset records for remaking its env (`requirements`)."""
+
+
+def minari_metadata(demos, source: str | Path, author: str = "dgail",
+                    author_email: str | None = None) -> dict:
+    """The metadata minari's `create_dataset_from_buffers` documents, for `demos`.
+
+    ref_min_score / ref_max_score are left out: Minari's normalised score is D4RL's
+    (return - random) / (expert - random), and a Fetch return only counts the steps away from
+    the goal, which is not how these tasks are scored (success at the last step); minari would
+    also fill in a missing ref_min_score by running 100 episodes of a random policy."""
+    from importlib import metadata
+
+    from dgail.versions import __version__
+    from dgail.envs import env_id
+
+    expert = demos.attrs.get("expert")
+    recorder = expert.get("name") if isinstance(expert, dict) else expert
+    try:
+        requirements = [r for r in metadata.requires("dgail") or []
+                        if re.match(r"[\w-]+", r).group(0) in REQUIRED and ";" not in r]
+    except metadata.PackageNotFoundError:
+        requirements = None
+    doc = {
+        "algorithm_name": str(recorder) if recorder is not None else "unknown",
+        "author": author, "code_permalink": f"dgail {__version__}",
+        "requirements": requirements,
+        "description": (f"{demos.n_episodes} demonstrations of {env_id(demos.task)} "
+                        f"(dgail task {demos.task}) recorded by {recorder or 'an unknown policy'}"
+                        f", written by dgail {__version__} from {source}; success rate "
+                        f"{demos.success_rate:.3f} at the last step. Observations are the env's "
+                        f"dict (observation, achieved_goal, desired_goal), infos['is_success'] "
+                        f"after the reset and each step, the episode seed the reset seed."),
+    }
+    if author_email:
+        doc["author_email"] = author_email
+    return doc
 
 
 @contextlib.contextmanager

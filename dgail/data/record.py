@@ -19,7 +19,7 @@ from typing import Callable
 
 import numpy as np
 
-from dgail import __version__
+from dgail.versions import __version__
 from dgail.data.hdf5 import write_demos
 from dgail.envs import VecEnv, env_id, rollout, task_seeds
 from dgail.errors import DgailError

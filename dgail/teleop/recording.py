@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dgail import __version__
+from dgail.versions import __version__
 from dgail.data.hdf5 import write_demos
 from dgail.data.record import KEYS, _mean_steps_to_success, _open_parts, _save_part, parts_dir
 from dgail.envs import EPISODE_STEPS, env_id, task_seeds
