@@ -78,16 +78,13 @@ class RecordProgress:
 
 def builtin_demos(console: Console, task: str, num_demos: int | None = None):
     """The builtin expert's demonstrations for `task` (dgail.methods.default_demos), with a
-    progress bar while they are recorded on first use; `num_demos` fewer than the default are
-    recorded alone unless the default file is already cached (its first episodes are the same)."""
-    from dgail.methods import DEFAULT_NUM_DEMOS, default_demos, default_demos_path
+    progress bar while they are recorded on first use (dgail.resolve.builtin_demo_file: how
+    many)."""
+    from dgail.methods import default_demos
+    from dgail.resolve import builtin_demo_file
 
-    n = DEFAULT_NUM_DEMOS
-    if num_demos is not None and num_demos < n and not default_demos_path(task, n).exists():
-        n = num_demos
-    first = f"the first {num_demos} of " if num_demos is not None and num_demos < n else ""
-    console.print(f"demonstrations for {task}: {first}{n} episodes of the builtin expert "
-                  f"(recorded on first use, then cached)")
+    n, line = builtin_demo_file(task, num_demos)
+    console.print(line)
     progress = RecordProgress(console, n)
     try:
         return default_demos(task, n, on_batch=progress)

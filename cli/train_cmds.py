@@ -11,7 +11,7 @@ from cli.app import (app, console, invoked_command, print_eval_table, user_error
                      write_json_out, write_videos)
 
 VIDEO = video_help()
-from cli.progress import builtin_demos, epoch_progress, print_run_summary
+from cli.progress import RecordProgress, epoch_progress, print_run_summary
 
 
 def _opt(help_text: str, *flags: str):
@@ -151,61 +151,15 @@ def train(
     resume: Optional[Path] = typer.Option(None, help="Continue the run in this directory."),
 ):
     """Learn a task: DGAIL from demonstrations (never the env's reward) or a baseline."""
-    from dgail.data import count_episodes, load_demos
-    from dgail.methods import build_config, few_demo_defaults, few_demos_below, get_method
-    from dgail.methods import default_num_demos, early_stop, preset_settings, resume_plan
     from dgail.methods import train as train_method
+    from dgail.resolve import resolve_training
 
-    from dgail.device import resolve_device
-
-    if resume is not None:  # the run's own config; --epochs (a new total), --device, --threads
-        method, config, saved_demos = resume_plan(resume, epochs)
-        if demos is None and saved_demos:
-            demos = Path(saved_demos)
-        from dataclasses import replace
-
-        if device is not None:
-            config = replace(config, loop=replace(
-                config.loop, device=resolve_device(device, cuda_ok=method != "sgail")))
-        if threads is not None:
-            config = replace(config, loop=replace(config.loop, threads=threads))
-    else:
-        options = {k: str(v) if isinstance(v, Path) else v for k, v in ctx.params.items()
-                   if k not in ("method", "demos", "env", "out", "run_dir", "resume", "preset")}
-        spec = get_method(method)
-        options["device"] = resolve_device(device, cuda_ok=method != "sgail")
-        given = options.pop("until_success", None)
-        until = early_stop(method, preset, epochs, given)
-        if given is None and until is not None:  # the default
-            console.print(f"stops early once the monitor's success EWMA is >= {until:g} for "
-                          f"{patience or 3} epochs in a row (--until-success 0: off; "
-                          f"docs/methods.md)")
-        if until is not None:
-            options["until_success"] = until
-        if spec.needs_demos and demos is None:
-            wanted = num_demos
-            if wanted is None and preset is not None:
-                wanted = preset_settings(preset, method).get("num_demos")
-            if wanted is None:  # the method's own number, from a cached file of more if any
-                wanted = num_demos = options["num_demos"] = default_num_demos(method)
-            demos = builtin_demos(console, env or "push", wanted)
-        task = env or (load_demos(demos, max_episodes=1).task if demos is not None else "push")
-        if options.get("matmul_dtype") in (None, "auto") and "matmul_dtype" in spec.options:
-            from dgail.offpolicy import best_matmul_dtype
-
-            options["matmul_dtype"] = best_matmul_dtype()
-        elif options.get("matmul_dtype") == "auto":
-            options["matmul_dtype"] = None
-        n_demos = None
-        if spec.needs_demos and demos is not None:  # how many episodes it will learn from
-            n_demos = num_demos or count_episodes(demos)
-        for key, value in few_demo_defaults(method, task, n_demos, preset).items():
-            if options.get(key) is None:
-                console.print(f"{n_demos} demonstrations (fewer than "
-                              f"{few_demos_below(method, task)}): "
-                              f"--{key.replace('_', '-')} {value} (docs/methods.md)")
-        config = build_config(method, task, options, demos=str(demos) if demos else None,
-                              preset=preset, n_demos=n_demos)
+    plan = resolve_training(
+        method, demos, env, preset, resume, say=console.print,
+        on_record=lambda n: RecordProgress(console, n),
+        **{k: v for k, v in ctx.params.items() if k not in ("method", "demos", "env", "preset",
+                                                            "resume")})
+    method, config, demos = plan.method, plan.config, plan.demos
     cycles_per_epoch, task = config.loop.cycles_per_epoch, config.loop.task
     with epoch_progress(console, cycles_per_epoch, f"{method} {task}") as callbacks:
         run, rows = train_method(method, config, demos, out=out, run_dir=run_dir, resume=resume,
@@ -228,6 +182,11 @@ def evaluate(
                                                  "against --demos (paper 4.3.2)."),
     n_envs: int = typer.Option(20, "--n-envs"),
     workers: int = typer.Option(2),
+    device: str = typer.Option(
+        "cpu", "--device", help="cpu (default: the actor as numpy inside the env workers), "
+                                "cuda[:N] (the actor with torch on that GPU, once per step for "
+                                "all envs) or auto (a GPU when torch sees one). Recorded in the "
+                                "JSON, with the versions used."),
     checkpoint: Optional[str] = typer.Option(
         None, "--checkpoint", help="Of a run directory: best (by monitor success; the default), "
                                    "last (where training ended) or epoch-N (a snapshot)."),
@@ -242,12 +201,14 @@ def evaluate(
 ):
     """Success rate of a trained policy on held-out tasks; with --mse, imitation quality; with
     --video, MP4s of its first tasks."""
+    from dgail.device import resolve_device
     from dgail.errors import DgailError
 
     policy = policy or policy_arg
     if policy is None:
         raise DgailError("which policy? give a run directory, a checkpoint or builtin:NAME "
                          "(e.g. dgail eval --policy builtin:dgail-push)")
+    device = resolve_device(device)  # before any work: a missing GPU is a one-line error
     run_dir = Path(policy) if Path(policy).is_dir() else None
     if checkpoint is not None:
         from dgail.checkpoints import resolve_policy_path
@@ -261,7 +222,7 @@ def evaluate(
         from dgail.evaluation import evaluate_checkpoint
 
         result = evaluate_checkpoint(policy, episodes, seed, task=env, n_envs=n_envs,
-                                     workers=workers)
+                                     workers=workers, device=device)
         print_eval_table(result, f"{result['task']} policy")
         if json_out is None and run_dir is not None:
             from dgail.evaluation import heldout_json_path
@@ -275,7 +236,8 @@ def evaluate(
     if demos is None:
         raise DgailError("--mse compares against demonstrations: give --demos FILE")
     data = load_demos(demos, task=env)
-    result = imitation_metrics(policy, data, episodes, n_envs=n_envs, workers=workers)
+    result = imitation_metrics(policy, data, episodes, n_envs=n_envs, workers=workers,
+                               device=device)
     print_imitation_table(result)
     if json_out is None and run_dir is not None:
         from dgail.evaluation import mse_json_path
