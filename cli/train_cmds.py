@@ -32,7 +32,8 @@ def train(
     epochs: Optional[int] = typer.Option(
         None, help="Epochs of 100 episodes (n-envs x cycles); default 50, or with --resume the "
                    "run's own total (give more to extend it)."),
-    seed: int = typer.Option(0),
+    seed: int = typer.Option(0, help="Seeds everything (networks, tasks, sampling): the same "
+                                     "seed gives the same numbers on CPU."),
     preset: Optional[str] = typer.Option(
         None, help="'paper': the paper's settings (section 4.2, eqs. 12-16) and the HER "
                    "baselines' schedule where it is silent (docs/methods.md); 'paper-plus': "
@@ -146,8 +147,10 @@ def train(
         None, "--compile/--no-compile",
         help="Each learning iteration as one torch.compile graph (the off-policy methods; "
              "~1 min of compilation at start)."),
-    out: Path = typer.Option(Path("runs")),
-    run_dir: Optional[Path] = typer.Option(None, "--run-dir"),
+    out: Path = typer.Option(Path("runs"), help="Where new run directories go "
+                                                "(OUT/<method>/<task>/<stamp>-s<seed>)."),
+    run_dir: Optional[Path] = typer.Option(None, "--run-dir", help="The run directory itself "
+                                                                    "(default: under --out)."),
     resume: Optional[Path] = typer.Option(None, help="Continue the run in this directory."),
 ):
     """Learn a task: DGAIL from demonstrations (never the env's reward) or a baseline."""
@@ -165,6 +168,45 @@ def train(
         run, rows = train_method(method, config, demos, out=out, run_dir=run_dir, resume=resume,
                                  callbacks=callbacks, command=invoked_command(ctx))
     print_run_summary(console, run, rows)
+
+
+TRAIN_PANELS = {
+    "Start here": ("method", "demos", "env", "num_demos", "epochs", "seed", "preset",
+                   "until_success", "resume", "run_dir", "out", "device"),
+    "Demonstrations": ("demo_failures", "demo_idle", "demo_rotate", "demo_relabel", "demo_ratio",
+                       "val_demos"),
+    "Method": ("zeta1", "zeta2", "zeta3", "bc_weight", "q_filter", "pretrain_steps", "noise",
+               "random_eps", "reward_form", "input_frame", "disc_lr", "disc_updates", "updates",
+               "batch_size", "polyak", "norm_clip", "target_updates", "im_rows",
+               "actor_on_demos", "her_k", "n_steps"),
+    "Training loop": ("n_envs", "cycles", "test_episodes", "snapshot_every", "buffer_episodes",
+                      "patience"),
+    "Performance (the numbers do not depend on these)": ("threads", "workers", "compile_updates",
+                                                        "matmul_dtype"),
+    "Paper readings (measured, used by no default or preset; docs/methods.md)": (
+        "reward_action", "disc_gen_action", "minibatch_per", "log_eps", "grad_penalty",
+        "pu_prior", "reward_clip", "disc_input_noise", "gen_relabel", "action_loss_mean"),
+}
+"""`dgail train --help` in panels: the dozen options most runs need first, the readings of the
+paper that were measured and not kept last."""
+
+
+def _panels(command, panels: dict[str, tuple[str, ...]]) -> None:
+    import inspect
+
+    params = {name: p.default for name, p in inspect.signature(command).parameters.items()
+              if name != "ctx"}
+    placed = [name for names in panels.values() for name in names]
+    missing, extra = set(params) - set(placed), set(placed) - set(params)
+    if missing or extra or len(placed) != len(set(placed)):
+        raise RuntimeError(f"panels of {command.__name__}: missing {sorted(missing)}, "
+                           f"unknown {sorted(extra)}")
+    for panel, names in panels.items():
+        for name in names:
+            params[name].rich_help_panel = panel
+
+
+_panels(train, TRAIN_PANELS)
 
 
 @app.command("eval")

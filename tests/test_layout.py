@@ -67,3 +67,12 @@ def test_cycles_finds_a_cycle_of_three():
 
 def test_no_import_cycle_of_any_length():
     assert cycles(imports()) == []
+
+
+def test_every_train_option_is_in_one_help_panel(cli):
+    from cli.train_cmds import TRAIN_PANELS
+
+    result = cli("train", "--help")
+    assert result.exit_code == 0
+    assert all(panel.split(" (")[0] in result.output for panel in TRAIN_PANELS)
+    assert len(TRAIN_PANELS["Start here"]) <= 12
