@@ -10,8 +10,8 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from cli.app import console, demos_app, err_console, user_errors
-from cli.progress import RecordProgress
+from dgail_cli.app import console, demos_app, err_console, user_errors
+from dgail_cli.progress import RecordProgress
 
 
 @demos_app.command("record")

@@ -7,11 +7,11 @@ from typing import Optional
 
 import typer
 
-from cli.app import (console, expert_app, invoked_command, print_eval_table, user_errors,
-                     video_help, write_json_out, write_videos)
+from dgail_cli.app import (console, expert_app, invoked_command, print_eval_table,
+                           user_errors, video_help, write_json_out, write_videos)
 
 VIDEO = video_help()
-from cli.progress import epoch_progress, print_run_summary
+from dgail_cli.progress import epoch_progress, print_run_summary
 
 
 @expert_app.command("train")

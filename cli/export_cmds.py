@@ -8,7 +8,7 @@ from typing import Optional
 
 import typer
 
-from cli.app import app, console, expert_app, print_eval_table, user_errors
+from dgail_cli.app import app, console, expert_app, print_eval_table, user_errors
 
 
 @user_errors

@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import sys
 
-from cli.app import app
+from dgail_cli.app import app
 
 # registered in this order (the order of `dgail --help`)
-from cli import train_cmds, export_cmds, sweep_cmds, report_cmds  # noqa: E402,F401,I001
-from cli import expert_cmds, demos_cmds  # noqa: E402,F401
+from dgail_cli import train_cmds, export_cmds, sweep_cmds, report_cmds  # noqa: E402,F401,I001
+from dgail_cli import expert_cmds, demos_cmds  # noqa: E402,F401
 
 
 def main() -> None:

@@ -7,7 +7,7 @@ from typing import List
 
 import typer
 
-from cli.app import app, console, user_errors
+from dgail_cli.app import app, console, user_errors
 
 
 @app.command("report")
@@ -21,8 +21,7 @@ def report(
     `dgail eval --mse` results in the runs), Tables 1-2 (imitation.md), a milestone table,
     success against the number of demonstrations (demos.md) and, for runs that learned from
     different demonstration files, success per kind of demonstrations (demos_quality.md)."""
-    from dgail.report import build_report, find_runs
-    from dgail.report_quality import build_quality_report
+    from dgail.report import build_quality_report, build_report, find_runs
 
     written = build_report(runs, out)
     written += build_quality_report(find_runs(runs), out)

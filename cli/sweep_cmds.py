@@ -10,7 +10,7 @@ from typing import Optional
 
 import typer
 
-from cli.app import app, console, user_errors
+from dgail_cli.app import app, console, user_errors
 
 
 def _list(text: Optional[str], cast=str):
@@ -56,7 +56,7 @@ def sweep(
     from dgail.data import load_demos
     from dgail.errors import DgailError
     from dgail.sweep import GRIDS, job_state, make_grid, run_sweep
-    from cli.progress import builtin_demos
+    from dgail_cli.progress import builtin_demos
     from dgail.methods import PRESETS, get_method
 
     if preset in GRIDS:  # the grids' first spelling

@@ -7,11 +7,11 @@ from typing import Optional
 
 import typer
 
-from cli.app import (app, console, invoked_command, print_eval_table, user_errors, video_help,
+from dgail_cli.app import (app, console, invoked_command, print_eval_table, user_errors, video_help,
                      write_json_out, write_videos)
 
 VIDEO = video_help()
-from cli.progress import RecordProgress, epoch_progress, print_run_summary
+from dgail_cli.progress import RecordProgress, epoch_progress, print_run_summary
 
 
 def _opt(help_text: str, *flags: str):

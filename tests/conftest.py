@@ -8,19 +8,13 @@ os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
-from typer.testing import CliRunner  # noqa: E402
 
-from cli.main import app  # noqa: E402
+from helpers import invoke  # noqa: E402
 
 
 @pytest.fixture
 def cli():
-    """Invoke the real `dgail` Typer app; returns the click Result."""
-    runner = CliRunner()
-
-    def invoke(*args):
-        return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
-
+    """Invoke the real `dgail` Typer app; returns the click Result (helpers.invoke)."""
     return invoke
 
 

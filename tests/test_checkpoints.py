@@ -12,12 +12,14 @@ from safetensors import safe_open
 from safetensors.torch import save_file
 from typer.testing import CliRunner
 
-from cli.main import app
+from dgail_cli.main import app
 from dgail.checkpoints import PolicyCheckpoint, policy_meta, save_checkpoint
 from dgail.envs import task_spec
 from dgail.errors import DgailError
 from dgail.offpolicy import DDPG
 from dgail.runs import RunDir
+
+from helpers import invoke
 
 
 def make_agent(task="push", seed=3):
@@ -112,8 +114,7 @@ def trained_run(tmp_path_factory, demo_file):
     tiny = ["--epochs", "1", "--cycles", "1", "--n-envs", "2", "--updates", "1",
             "--batch-size", "16", "--test-episodes", "1", "--buffer-episodes", "20",
             "--workers", "0", "--pretrain-steps", "1"]
-    result = CliRunner().invoke(app, ["train", "--demos", str(demo_file), *tiny,
-                                      "--run-dir", str(run)], catch_exceptions=False)
+    result = invoke("train", "--demos", demo_file, *tiny, "--run-dir", run)
     assert result.exit_code == 0, result.output
     assert (run / "checkpoints" / "last.safetensors").is_file()
     assert len(list((run / "replay").glob("epoch_*.npz"))) == 1
@@ -180,11 +181,18 @@ def replay_payloads(sentinel, path):
             "garbage": b"\x93NUMPY garbage, not arrays" * 3}
 
 
+def damage_replay(run, tmp_path, kind):
+    """The run's replay chunk replaced by replay_payloads' `kind`: (the sentinel a pickle would
+    create, the chunk)."""
+    sentinel = tmp_path / "SENTINEL"
+    chunk = run / "replay" / "epoch_00000.npz"
+    chunk.write_bytes(replay_payloads(sentinel, tmp_path / "scratch.npz")[kind])
+    return sentinel, chunk
+
+
 @pytest.mark.parametrize("kind", ["pickle", "object-array"])
 def test_a_pickle_in_the_persisted_replay_is_never_unpickled(kind, tmp_path, run_copy):
-    sentinel = tmp_path / "SENTINEL"
-    chunk = run_copy / "replay" / "epoch_00000.npz"
-    chunk.write_bytes(replay_payloads(sentinel, tmp_path / "scratch.npz")[kind])
+    sentinel, _ = damage_replay(run_copy, tmp_path, kind)
     before = files(run_copy)
     loaded = None
     try:  # the kind of error: the next test
@@ -200,9 +208,7 @@ def test_a_pickle_in_the_persisted_replay_is_never_unpickled(kind, tmp_path, run
 @pytest.mark.parametrize("kind", ["pickle", "object-array", "garbage"])
 def test_a_replay_chunk_that_is_not_plain_arrays_is_a_clear_error(kind, tmp_path, run_copy,
                                                                  cli):
-    sentinel = tmp_path / "SENTINEL"
-    chunk = run_copy / "replay" / "epoch_00000.npz"
-    chunk.write_bytes(replay_payloads(sentinel, tmp_path / "scratch.npz")[kind])
+    sentinel, chunk = damage_replay(run_copy, tmp_path, kind)
     before = files(run_copy)
     one_line_error(cli("train", "--resume", run_copy, "--epochs", "2"), chunk)
     assert not sentinel.exists() and files(run_copy) == before

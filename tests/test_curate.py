@@ -1,6 +1,5 @@
 """`dgail demos merge|filter|split|info --episodes|view` on small real files (dgail.data.curate)."""
 
-import hashlib
 import json
 
 import h5py
@@ -12,9 +11,7 @@ from dgail.data import load_demos, validate_demos
 from dgail.data.hdf5 import write_demos
 from dgail.envs import VecEnv, rollout, task_seeds
 
-
-def digest(path):
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+from helpers import digest
 
 
 def provenance(path):

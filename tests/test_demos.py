@@ -1,10 +1,8 @@
 """Recording real demonstrations with the builtin expert, reading them back, and bad input."""
 
-import hashlib
 import os
 import shutil
 import signal
-import subprocess
 import sys
 
 import h5py
@@ -15,7 +13,8 @@ from dgail.data import load_demos, read_demos, validate_demos
 from dgail.envs import make_env, task_seeds
 from dgail.errors import DgailError
 from dgail.checkpoints import load_expert
-from waiting import run_ok, wait_for
+from helpers import digest
+from waiting import run_ok, start_logged, wait_for
 
 
 @pytest.fixture(scope="module")
@@ -23,16 +22,12 @@ def push_demos(tmp_path_factory):
     path = tmp_path_factory.mktemp("demos") / "push.h5"
     from typer.testing import CliRunner
 
-    from cli.main import app
+    from dgail_cli.main import app
 
     result = CliRunner().invoke(app, ["demos", "record", "--env", "push", "--n", "12",
                                       "--n-envs", "6", "--out", str(path)])
     assert result.exit_code == 0, result.output
     return path
-
-
-def digest(path):
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def test_round_trip_equals_what_the_expert_did(push_demos):
@@ -135,9 +130,7 @@ def test_sigkill_mid_recording_keeps_completed_episodes_and_resumes(tmp_path):
     cmd = [sys.executable, "-m", "dgail", "demos", "record", "--n", "200", "--n-envs", "4",
            "--out", str(out)]
     log = tmp_path / "stderr.txt"
-    with log.open("w") as err:
-        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err,
-                                start_new_session=True)
+    proc = start_logged(cmd, log)
     wait_for(lambda: len(list(parts.glob("batch_*[0-9].npz"))) >= 3, proc,
              "three completed batches", log=log)
     os.killpg(proc.pid, signal.SIGKILL)

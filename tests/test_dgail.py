@@ -1,6 +1,5 @@
 """DGAIL: discriminator step, the actor loss of eq. (16), the env reward never used, CLI runs."""
 
-import csv
 import dataclasses
 
 import numpy as np
@@ -9,23 +8,9 @@ import torch
 import torch.nn.functional as F
 
 import dgail.envs as envs
-from dgail.algos.dgail import DGAIL, DGAILConfig
-from dgail.configs import to_dict
-from dgail.data import read_demos
 from dgail.offpolicy import DDPGConfig
-from dgail.runs import RunDir
-from dgail.loop import LoopConfig
 
-
-def tiny_config(ddpg=DDPGConfig(), **kw):
-    loop = LoopConfig(task="push", epochs=1, cycles_per_epoch=2, n_envs=2, workers=0,
-                      test_episodes=2, buffer_episodes=50, ddpg=ddpg)
-    return DGAILConfig(loop=loop, updates_per_cycle=3, batch_size=32, **kw).resolved()
-
-
-def make_trainer(tmp_path, demo_file, name="run", **kw):
-    config = tiny_config(**kw)
-    return DGAIL(config, RunDir.create(tmp_path / name, to_dict(config)), read_demos(demo_file))
+from helpers import gen_and_demo, make_trainer, metrics_rows, tiny_config, without_wall
 
 
 def test_target_clip_follows_the_discriminator_reward():
@@ -48,13 +33,6 @@ def test_one_discriminator_update_separates_demo_from_generator_pairs(tmp_path, 
     assert loss() < before
 
 
-def gen_and_demo(trainer, demo_file, n=16):
-    rng = np.random.default_rng(0)
-    trainer.replay.store({k: v[:2] for k, v in read_demos(demo_file).episode_arrays().items()})
-    return (trainer.agent.to_batch(trainer.replay.sample(n, rng)),
-            trainer.agent.to_batch(trainer.demo_buffer.sample(n, rng)))
-
-
 def test_actor_loss_matches_equation_16(tmp_path, demo_file):
     # lr_critic = 0: the critic step that precedes the actor step leaves Q unchanged; no D step
     # before it either (disc_updates 0), so D is the one the hand computation sees
@@ -73,11 +51,6 @@ def test_actor_loss_matches_equation_16(tmp_path, demo_file):
     assert metrics["loss/im"] == pytest.approx(-20.0 * torch.log(d).mean().item(), rel=1e-5)
 
 
-def metrics_rows(run_dir):
-    with open(run_dir / "metrics.csv") as f:
-        return [{k: v for k, v in r.items() if k != "time/wall_s"} for r in csv.DictReader(f)]
-
-
 def test_environment_reward_is_never_used(tmp_path, demo_file, monkeypatch):
     clean = make_trainer(tmp_path, demo_file, "clean")
     clean.train()
@@ -94,7 +67,8 @@ def test_environment_reward_is_never_used(tmp_path, demo_file, monkeypatch):
     monkeypatch.setattr(envs.RewardFn, "__call__", no_reward)
     poisoned = make_trainer(tmp_path, demo_file, "poisoned")
     poisoned.train()
-    assert metrics_rows(tmp_path / "clean") == metrics_rows(tmp_path / "poisoned")
+    assert without_wall(metrics_rows(tmp_path / "clean")) == \
+        without_wall(metrics_rows(tmp_path / "poisoned"))
 
 
 def test_two_epoch_cli_run_writes_metrics_and_resumes(tmp_path, demo_file, cli):
@@ -106,7 +80,7 @@ def test_two_epoch_cli_run_writes_metrics_and_resumes(tmp_path, demo_file, cli):
     assert result.exit_code == 0, result.output
     result = cli("train", "--resume", run, "--epochs", "2")
     assert result.exit_code == 0, result.output
-    rows = metrics_rows(run)
+    rows = without_wall(metrics_rows(run))
     assert [r["epoch"] for r in rows] == ["0", "1"]
     for key in ("eval/success_rate", "eval/success_ewma", "train/disc/d_demo", "train/disc/d_gen",
                 "train/loss/im", "demo/success_rate", "env_steps"):
@@ -144,7 +118,7 @@ def test_non_finite_loss_stops_the_run_and_keeps_the_last_good_checkpoint(tmp_pa
         trainer.train()
     _, meta = read_checkpoint(tmp_path / "run" / "checkpoints" / "last.safetensors")
     assert meta["epoch"] == 1
-    assert [r["epoch"] for r in metrics_rows(tmp_path / "run")] == ["0"]
+    assert [r["epoch"] for r in without_wall(metrics_rows(tmp_path / "run"))] == ["0"]
 
 
 def test_target_networks_are_updated_once_per_episode_or_once_per_cycle(tmp_path, demo_file,
@@ -201,7 +175,7 @@ def test_bc_pretraining_fits_the_demo_actions_before_epoch_0(tmp_path, demo_file
     real = DDPG.bc_step
     monkeypatch.setattr(DDPG, "bc_step", lambda self, batch: calls.append(1) or real(self, batch))
     trainer.train()
-    rows = metrics_rows(tmp_path / "loop")
+    rows = without_wall(metrics_rows(tmp_path / "loop"))
     assert len(calls) == 20
     assert float(rows[0]["pretrain/steps"]) == 20 and rows[1].get("pretrain/steps", "") == ""
     # the pretrained policy is evaluated on epoch 0's monitor tasks before any exploration

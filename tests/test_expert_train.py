@@ -1,28 +1,18 @@
 """A real (tiny) expert training through the CLI: run directory, resume, kill-and-resume."""
 
-import csv
 import json
 import os
 import signal
-import subprocess
 import sys
 
 import pytest
 
 from dgail.checkpoints import read_checkpoint
-from waiting import run_ok, wait_for
+from helpers import metrics_rows, without_wall
+from waiting import run_ok, start_logged, wait_for
 
 TINY = ["--cycles", "2", "--n-envs", "2", "--rollouts", "1", "--updates", "3",
         "--batch-size", "64", "--test-episodes", "2", "--buffer-episodes", "100"]
-
-
-def rows(run):
-    with open(run / "metrics.csv") as f:
-        return list(csv.DictReader(f))
-
-
-def strip_wall(rs):
-    return [{k: v for k, v in r.items() if k != "time/wall_s"} for r in rs]
 
 
 def test_two_cycle_run_writes_a_valid_run_directory_and_resumes(tmp_path, cli):
@@ -32,7 +22,7 @@ def test_two_cycle_run_writes_a_valid_run_directory_and_resumes(tmp_path, cli):
     config = json.loads((run / "config.json").read_text())
     assert config["loop"]["task"] == "push" and config["loop"]["cycles_per_epoch"] == 2
     assert "expert train" in config["command"]
-    (row,) = rows(run)
+    (row,) = metrics_rows(run)
     assert row["epoch"] == "0" and int(row["episodes"]) == 4 and int(row["env_steps"]) == 200
     for key in ("eval/success_rate", "train/loss/critic", "train/loss/actor", "time/wall_s"):
         assert key in row
@@ -43,13 +33,13 @@ def test_two_cycle_run_writes_a_valid_run_directory_and_resumes(tmp_path, cli):
 
     result = cli("expert", "train", "--epochs", "2", "--resume", run)
     assert result.exit_code == 0, result.output
-    assert [r["epoch"] for r in rows(run)] == ["0", "1"]
-    assert rows(run)[1]["episodes"] == "8"
+    assert [r["epoch"] for r in metrics_rows(run)] == ["0", "1"]
+    assert metrics_rows(run)[1]["episodes"] == "8"
 
     # resuming continues exactly where a straight run would have gone
     straight = tmp_path / "straight"
     assert cli("expert", "train", "--epochs", "2", *TINY, "--run-dir", straight).exit_code == 0
-    assert strip_wall(rows(straight)) == strip_wall(rows(run))
+    assert without_wall(metrics_rows(straight)) == without_wall(metrics_rows(run))
 
 
 def test_existing_run_directory_is_not_overwritten(tmp_path, cli):
@@ -67,19 +57,17 @@ def test_sigkill_mid_run_then_resume_loses_and_duplicates_nothing(tmp_path):
     cmd = [sys.executable, "-m", "dgail", "expert", "train", "--epochs", "6", *TINY,
            "--run-dir", str(run)]
     log = tmp_path / "stderr.txt"
-    with log.open("w") as err:
-        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err,
-                                start_new_session=True)
-    wait_for(lambda: (run / "metrics.csv").exists() and len(rows(run)) >= 2, proc,
+    proc = start_logged(cmd, log)
+    wait_for(lambda: (run / "metrics.csv").exists() and len(metrics_rows(run)) >= 2, proc,
              "two epochs in metrics.csv", log=log)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait(timeout=60)
-    done = len(rows(run))
+    done = len(metrics_rows(run))
     assert 2 <= done < 6
     run_ok([sys.executable, "-m", "dgail", "expert", "train", "--epochs", "6", "--resume",
             str(run)])
-    assert [int(r["epoch"]) for r in rows(run)] == list(range(6))
-    episodes = [int(r["episodes"]) for r in rows(run)]
+    assert [int(r["epoch"]) for r in metrics_rows(run)] == list(range(6))
+    episodes = [int(r["episodes"]) for r in metrics_rows(run)]
     assert episodes == [4 * (i + 1) for i in range(6)]
 
 
@@ -112,7 +100,7 @@ def test_fork_continues_a_copy_with_the_changed_learning_rates(tmp_path, cli):
     before, _ = read_checkpoint(fork / "checkpoints" / "last.safetensors")
 
     assert cli("expert", "train", "--resume", fork).exit_code == 0
-    assert [r["epoch"] for r in rows(fork)] == ["0", "1"]
+    assert [r["epoch"] for r in metrics_rows(fork)] == ["0", "1"]
     after, meta = read_checkpoint(fork / "checkpoints" / "last.safetensors")
     # a zero learning rate really replaced the saved one: the updates moved no weight
     weights = [k for k in before if k.startswith(("module/actor/", "module/critic/"))]
@@ -154,7 +142,7 @@ def test_until_success_stops_the_expert_and_says_why(tmp_path, cli, monkeypatch)
     result = cli("expert", "train", "--epochs", "4", *TINY, "--until-success", "0.05",
                  "--patience", "1", "--run-dir", run)
     assert result.exit_code == 0, result.output
-    assert len(rows(run)) == 2  # epoch 0's EWMA is 0, epoch 1's is 0.1
+    assert len(metrics_rows(run)) == 2  # epoch 0's EWMA is 0, epoch 1's is 0.1
     config = json.loads((run / "config.json").read_text())
     assert config["stopped"]["epoch"] == 1 and config["loop"]["until_success"] == 0.05
 
@@ -165,7 +153,7 @@ def test_the_recorded_command_reads_dgail_however_the_program_was_started():
     import typer
     from typer.testing import CliRunner
 
-    from cli.app import invoked_command
+    from dgail_cli.app import invoked_command
 
     app, demos = typer.Typer(), typer.Typer()
     app.add_typer(demos, name="demos")

@@ -1,8 +1,6 @@
 """Learning from few demonstrations: behaviour cloning as a method, expert relabelling of the
 demonstrations' goals, and --num-demos."""
 
-import csv
-
 import numpy as np
 import pytest
 import torch
@@ -14,14 +12,9 @@ from dgail.envs import VecEnv
 from dgail.runs import RunDir
 from dgail.methods import build_config
 
-TINY = {"cycles": 2, "n_envs": 2, "test_episodes": 2, "buffer_episodes": 20, "workers": 0}
-BC_FLAGS = ["--method", "bc", "--cycles", "2", "--n-envs", "2", "--test-episodes", "2",
-            "--workers", "0", "--updates", "5", "--batch-size", "32"]
+from helpers import TINY, TINY_FLAGS, metrics_rows
 
-
-def metrics(run):
-    with open(run / "metrics.csv") as f:
-        return list(csv.DictReader(f))
+BC_FLAGS = ["--method", "bc", *TINY_FLAGS, "--updates", "5", "--batch-size", "32"]
 
 
 def test_bc_resumes_bit_identically(tmp_path, demo_file, cli):
@@ -37,13 +30,13 @@ def test_bc_resumes_bit_identically(tmp_path, demo_file, cli):
     assert a.keys() == b.keys() and any(k.startswith("module/actor/") for k in a)
     assert all(torch.equal(a[k], b[k]) for k in a)
     drop = ("time/wall_s",)
-    assert [{k: v for k, v in r.items() if k not in drop} for r in metrics(straight)] == \
-           [{k: v for k, v in r.items() if k not in drop} for r in metrics(resumed)]
+    assert [{k: v for k, v in r.items() if k not in drop} for r in metrics_rows(straight)] == \
+           [{k: v for k, v in r.items() if k not in drop} for r in metrics_rows(resumed)]
     config = RunDir.open(straight).config()
     assert config["method"] == "bc" and config["demo_relabel"] == 0.5
     assert config["loop"]["ddpg"]["input_frame"] == "relative"  # bc's default
     # its weights moved towards the demonstrated actions
-    rows = metrics(straight)
+    rows = metrics_rows(straight)
     assert float(rows[1]["train/loss/bc"]) < float(rows[0]["train/loss/bc"])
 
 

@@ -14,8 +14,9 @@ from dgail.data import read_demos
 from dgail.methods import build_config
 from dgail.runs import RunDir
 
-TINY = {"cycles": 2, "n_envs": 2, "test_episodes": 2, "buffer_episodes": 20, "workers": 0,
-        "matmul_dtype": "float32", "batch_size": 64}
+import helpers
+
+TINY = {**helpers.TINY, "matmul_dtype": "float32", "batch_size": 64}
 
 
 def _state(trainer, nets):

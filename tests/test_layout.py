@@ -2,15 +2,19 @@
 bodies included), so every import runs one way."""
 
 import ast
-from pathlib import Path
+import tomllib
 
-ROOT = Path(__file__).resolve().parent.parent
+from helpers import ROOT
 
 
 def imports() -> dict[str, set[str]]:
+    """Module name -> the modules of dgail and its CLI it imports. The CLI's modules are named as
+    they are imported: cli/ installs as dgail_cli (pyproject.toml's package-dir)."""
     graph = {}
     for path in [*ROOT.joinpath("dgail").rglob("*.py"), *ROOT.joinpath("cli").rglob("*.py")]:
-        name = ".".join(path.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
+        parts = path.relative_to(ROOT).with_suffix("").parts
+        parts = ("dgail_cli", *parts[1:]) if parts[0] == "cli" else parts
+        name = ".".join(parts).removesuffix(".__init__")
         deps = set()
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom) and node.module:
@@ -25,6 +29,8 @@ def imports() -> dict[str, set[str]]:
 def test_no_two_modules_import_each_other():
     graph = imports()
     assert "dgail.loop" in graph and "dgail.offpolicy" in graph["dgail.loop"]
+    assert "dgail_cli.app" in graph["dgail_cli.main"]  # the CLI's imports are in the graph too
+    assert "dgail_cli.main" in graph["dgail.__main__"]
     mutual = sorted({tuple(sorted((a, b))) for a in graph for b in graph[a] if a in graph[b]})
     assert mutual == []
 
@@ -70,9 +76,20 @@ def test_no_import_cycle_of_any_length():
 
 
 def test_every_train_option_is_in_one_help_panel(cli):
-    from cli.train_cmds import TRAIN_PANELS
+    from dgail_cli.train_cmds import TRAIN_PANELS
 
     result = cli("train", "--help")
     assert result.exit_code == 0
     assert all(panel.split(" (")[0] in result.output for panel in TRAIN_PANELS)
     assert len(TRAIN_PANELS["Start here"]) <= 12
+
+
+def test_every_package_folder_is_installed_and_cli_is_dgail_cli():
+    """pyproject.toml lists the packages (cli/ installs as dgail_cli): a new folder of dgail/
+    must be listed there too, or an installed dgail lacks it."""
+    setuptools = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    folders = {".".join(p.relative_to(ROOT).parts) for p in [ROOT / "dgail",
+                                                              *ROOT.joinpath("dgail").rglob("*")]
+               if p.is_dir() and p.name != "__pycache__"}
+    assert set(setuptools["packages"]) == folders | {"dgail_cli"}
+    assert setuptools["package-dir"] == {"dgail_cli": "cli"}

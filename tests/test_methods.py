@@ -1,7 +1,5 @@
 """The five methods of `dgail train --method M`: tiny real runs, and what makes each one itself."""
 
-import csv
-
 import numpy as np
 import pytest
 
@@ -12,14 +10,9 @@ from dgail.envs import VecEnv
 from dgail.runs import RunDir
 from dgail.methods import METHOD_NAMES, build_config, get_method
 
-TINY = {"cycles": 2, "n_envs": 2, "test_episodes": 2, "buffer_episodes": 20, "workers": 0}
-TINY_FLAGS = ["--cycles", "2", "--n-envs", "2", "--test-episodes", "2", "--workers", "0"]
+from helpers import TINY, TINY_FLAGS, metrics_rows, without_wall
+
 OFFPOLICY_FLAGS = ["--updates", "2", "--batch-size", "16", "--buffer-episodes", "20"]
-
-
-def rows(run_dir):
-    with open(run_dir / "metrics.csv") as f:
-        return list(csv.DictReader(f))
 
 
 def flags(method):
@@ -40,7 +33,7 @@ def test_each_method_runs_an_epoch_through_the_cli_and_evaluates(method, tmp_pat
     result = cli("train", "--method", method, *demo_args, "--epochs", "1", *flags(method),
                  "--run-dir", run)
     assert result.exit_code == 0, result.output
-    metrics = rows(run)
+    metrics = metrics_rows(run)
     assert [r["epoch"] for r in metrics] == ["0"]
     for key in ("episodes", "env_steps", "eval/success_rate", "eval/success_ewma",
                 "time/wall_s"):
@@ -143,7 +136,7 @@ def test_sgail_never_reads_the_environment_reward(tmp_path, demo_file, monkeypat
     def run(name):
         trainer = SGAIL(config, RunDir.create(tmp_path / name, to_dict(config)), demos)
         trainer.train()
-        return [{k: v for k, v in r.items() if k != "time/wall_s"} for r in rows(tmp_path / name)]
+        return without_wall(metrics_rows(tmp_path / name))
 
     clean = run("clean")
     real_make_env = envs.make_env

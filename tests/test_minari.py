@@ -2,7 +2,6 @@
 dataset installed by id where minari's loader and CLI find it, a dataset made with minari's
 DataCollector trained on, and a non-Fetch dataset refused."""
 
-import hashlib
 import json
 import os
 import subprocess
@@ -17,9 +16,7 @@ minari = pytest.importorskip("minari")
 from dgail.data import load_demos  # noqa: E402
 from dgail.envs import make_env  # noqa: E402
 
-
-def digest(path):
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+from helpers import digest  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -3,36 +3,25 @@ numpy policies on real observations (builtin policy, a clipped-output variant, a
 the relative frame), its held-out success against dgail's evaluation on the same tasks, the
 example script run with torch and dgail unimportable, and the refusals."""
 
-import hashlib
 import re
 import runpy
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
 
 onnx = pytest.importorskip("onnx")
 ort = pytest.importorskip("onnxruntime")
 
-from cli.main import app  # noqa: E402
 from dgail.checkpoints import PolicyCheckpoint, resolve_policy_path, save_checkpoint  # noqa: E402
 from dgail.envs import make_env, task_seeds  # noqa: E402
 from dgail.export_onnx import INPUTS, onnx_actions, onnx_session  # noqa: E402
 
-ROOT = Path(__file__).resolve().parent.parent
+from helpers import ROOT, digest, invoke  # noqa: E402
+
 EXAMPLE = ROOT / "docs" / "examples" / "run_onnx_policy.py"
 TOLERANCE = 1e-5
-
-
-def invoke(*args):
-    return CliRunner().invoke(app, [str(a) for a in args], catch_exceptions=False)
-
-
-def digest(path):
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,8 @@ import json
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from helpers import ROOT
+
 spec = importlib.util.spec_from_file_location(
     "paper_runner", ROOT / "experiments" / "paper-configuration" / "runner.py")
 runner = sys.modules["paper_runner"] = importlib.util.module_from_spec(spec)

@@ -16,7 +16,7 @@ from dgail.envs import VecEnv, task_seeds
 from dgail.errors import DgailError
 from dgail.methods import build_config
 
-from test_dgail import gen_and_demo, make_trainer
+from helpers import gen_and_demo, make_trainer
 
 
 def test_saturating_log_has_no_gradient_below_its_threshold_and_is_exact_above():

@@ -1,19 +1,22 @@
-"""scripts/readings_table.py, the hand-run script behind RESULTS' open-readings rows, on a run
-directory written here: which held-out evaluation it reads, and its errors."""
+"""experiments/paper-readings/readings_table.py, the hand-run script behind RESULTS'
+open-readings rows, on a run directory written here: which held-out evaluation it reads, and its
+errors."""
 
 import csv
-import json
 import subprocess
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+import helpers
+from helpers import ROOT
+
+SCRIPT = ROOT / "experiments" / "paper-readings" / "readings_table.py"
 KEYS = ["epoch", "eval/success_rate", "eval/success_ewma", "eval/ever_success_rate",
         "train/disc/accuracy", "train/loss/im"]
 
 
 def table(*args):
-    return subprocess.run([sys.executable, str(ROOT / "scripts/readings_table.py"), *map(str, args)],
+    return subprocess.run([sys.executable, str(SCRIPT), *map(str, args)],
                           capture_output=True, text=True, cwd=ROOT)
 
 
@@ -42,7 +45,7 @@ def write_heldout(run: Path, checkpoint: str, epoch: int, success: float):
     doc = {"checkpoint_epoch": epoch, "success_rate": success, "ever_success_rate": success,
            "outcomes": {"failures": 7, "lost_after_success": 2,
                         "final_distance_cm_median_of_failures": 6.31}}
-    (run / "eval" / f"heldout-{checkpoint}-n500-s0.json").write_text(json.dumps(doc))
+    helpers.write_heldout(run, doc, checkpoint)
 
 
 def test_it_reads_the_latest_snapshot_then_last_then_the_one_asked_for(tmp_path):

@@ -152,7 +152,7 @@ def test_camera_frames_match_mujocos_own_renderer(expert_episodes):
 
 def test_without_an_opengl_backend_the_error_names_what_to_install(tmp_path):
     env = {**os.environ, "MUJOCO_GL": "not-a-backend"}
-    code = ("import sys; from cli.main import main; sys.argv = ['dgail', 'eval', '--policy', "
+    code = ("import sys; from dgail.__main__ import main; sys.argv = ['dgail', 'eval', '--policy', "
             f"'builtin:dgail-push', '--episodes', '1', '--workers', '0', '--video', "
             f"'{tmp_path / 'v'}', '--video-episodes', '1', '--size', '16']; main()")
     result = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,

@@ -1,6 +1,5 @@
 """`dgail sweep` (local and through a local Ray instance), `dgail eval --mse` and `dgail report`."""
 
-import csv
 import json
 import re
 from pathlib import Path
@@ -12,14 +11,11 @@ from dgail.evaluation import outcome_breakdown, success_stats, trajectory_mse_cm
 from dgail.report import Curve, imitation_table, milestone_table, read_imitation_evals
 from dgail.sweep import ablation_grid, make_grid
 
+from helpers import metrics_rows, write_heldout
+
 TINY_TRAIN = ["--", "--cycles", "1", "--n-envs", "2", "--updates", "2", "--batch-size", "16",
               "--test-episodes", "2", "--workers", "0", "--buffer-episodes", "20",
               "--pretrain-steps", "20"]
-
-
-def epochs(run):
-    with open(run / "metrics.csv") as f:
-        return len(list(csv.DictReader(f)))
 
 
 def test_completion_time_counts_a_hand_made_trajectory():
@@ -123,7 +119,7 @@ def test_sweep_runs_locally_and_on_ray_skips_done_jobs_and_report_writes_everyth
     result = cli(*args, "--parallel", "2", *TINY_TRAIN)
     assert result.exit_code == 0, result.output
     runs = [root / "dgail" / "push" / f"default-s{s}" for s in (0, 1)]
-    assert [epochs(r) for r in runs] == [1, 1]
+    assert [len(metrics_rows(r)) for r in runs] == [1, 1]
     # a second call finds them complete; a larger --epochs resumes them, through Ray
     result = cli(*args, *TINY_TRAIN)
     assert result.exit_code == 0 and result.output.count("skipped") == 2
@@ -131,7 +127,7 @@ def test_sweep_runs_locally_and_on_ray_skips_done_jobs_and_report_writes_everyth
                 for i, a in enumerate(args)]
     result = cli(*ray_args, "--ray", "--parallel", "2")
     assert result.exit_code == 0, result.output
-    assert [epochs(r) for r in runs] == [2, 2]
+    assert [len(metrics_rows(r)) for r in runs] == [2, 2]
     assert "--resume" in (root / "logs" / "dgail_push_default-s0.log").read_text()
 
     for run in runs:
@@ -227,9 +223,8 @@ def test_experiment_iv_draws_each_method_at_its_defaults_for_each_number_of_demo
     success = {"d25-s0": 0.5, "d25-s1": 0.3, "flat25-s0": 0.2, "d1000-s0": 0.9}
     for name, cfg in runs.items():
         run = RunDir.create(tmp_path / name, cfg, command="dgail train")
-        (run.path / "eval").mkdir()
-        (run.path / "eval" / "heldout-last-n500-s0.json").write_text(json.dumps(
-            {"episodes": 500, "success_rate": success[name], "checkpoint_epoch": 10}))
+        write_heldout(run.path, {"episodes": 500, "success_rate": success[name],
+                                 "checkpoint_epoch": 10})
     points = demos_points(find_runs([tmp_path / n for n in runs]))
     assert {n: sorted(v[0] for v in vals)
             for n, vals in points[("push", "bc (its defaults)")].items()} == {
@@ -302,9 +297,7 @@ def test_experiment_v_tabulates_success_per_kind_of_demonstrations(tmp_path, cli
                             {"method": method, "num_demos": 3, **to_dict(cfg)}, command="x")
         run.append_metrics({"epoch": 0, "episodes": 100, "eval/success_rate": success,
                             "time/wall_s": 1.0})
-        (run.path / "eval").mkdir()
-        (run.path / "eval" / "heldout-last-n500-s0.json").write_text(json.dumps(
-            {"episodes": 500, "success_rate": success, "checkpoint_epoch": 0}))
+        write_heldout(run.path, {"episodes": 500, "success_rate": success, "checkpoint_epoch": 0})
     out = tmp_path / "report"
     result = cli("report", tmp_path / "runs", "--out", out)
     assert result.exit_code == 0, result.output

@@ -2,8 +2,6 @@
 DDPG+HER learns from relabelled goals, the update's equations by hand on a few rows (TD target,
 soft target update, eq. 15's reward), and the paper preset's own values."""
 
-import csv
-
 import numpy as np
 import pytest
 import torch
@@ -13,15 +11,9 @@ from dgail.envs import VecEnv, task_spec
 from dgail.methods import build_config
 from dgail.offpolicy import DDPG, DDPGConfig
 
-from test_dgail import gen_and_demo, make_trainer
+from helpers import TINY_FLAGS, gen_and_demo, make_trainer, metrics_rows, without_wall
 
-TINY = ["--cycles", "2", "--n-envs", "2", "--test-episodes", "2", "--workers", "0",
-        "--updates", "3", "--batch-size", "16", "--buffer-episodes", "20"]
-
-
-def metrics(run):
-    with open(run / "metrics.csv") as f:
-        return [{k: v for k, v in r.items() if k != "time/wall_s"} for r in csv.DictReader(f)]
+TINY = [*TINY_FLAGS, "--updates", "3", "--batch-size", "16", "--buffer-episodes", "20"]
 
 
 @pytest.mark.parametrize("method,extra", [
@@ -47,7 +39,7 @@ def test_adversarial_and_demo_methods_resume_bit_identically(method, extra, tmp_
         assert any(k.startswith("optim/discriminator/") for k in a), sorted(a)[:5]
     different = [k for k in a if not torch.equal(a[k], b[k])]
     assert not different, different[:5]
-    assert metrics(straight) == metrics(resumed)
+    assert without_wall(metrics_rows(straight)) == without_wall(metrics_rows(resumed))
 
 
 def test_sgail_resumes_with_its_discriminator_and_ppo_state(tmp_path, demo_file, cli,
@@ -224,7 +216,7 @@ def test_early_stop_on_the_monitor_ewma_is_recorded_and_resumes(tmp_path, demo_f
     result = cli("train", "--demos", demo_file, *TINY, "--pretrain-steps", "0", "--epochs", "8",
                  "--until-success", "0.3", "--patience", "2", "--run-dir", run)
     assert result.exit_code == 0, result.output
-    rows = metrics(run)
+    rows = without_wall(metrics_rows(run))
     ewma = [float(r["eval/success_ewma"]) for r in rows]
     assert ewma[1] < 0.3 <= ewma[2] <= ewma[3] and len(rows) == 4  # epochs 2, 3
     stopped = json.loads((run / "config.json").read_text())["stopped"]
@@ -232,10 +224,10 @@ def test_early_stop_on_the_monitor_ewma_is_recorded_and_resumes(tmp_path, demo_f
     assert "stopped after epoch 3 of 8" in result.output
     result = cli("train", "--resume", run)  # as it was (e.g. after a crash): nothing more to do
     assert result.exit_code == 0, result.output
-    assert len(metrics(run)) == 4 and "stopped after epoch 3 of 8" in result.output
+    assert len(metrics_rows(run)) == 4 and "stopped after epoch 3 of 8" in result.output
     result = cli("train", "--resume", run, "--epochs", "8")
     assert result.exit_code == 0, result.output
-    assert len(metrics(run)) == 8
+    assert len(metrics_rows(run)) == 8
     assert "stopped" not in json.loads((run / "config.json").read_text())
     assert json.loads((run / "config.json").read_text())["loop"]["until_success"] == 0.3
 

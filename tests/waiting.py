@@ -23,6 +23,14 @@ def wait_for(condition, proc, what, timeout=600, log=None):
         time.sleep(0.05)
 
 
+def start_logged(cmd, log):
+    """Start `cmd` in a session of its own (os.killpg reaches its workers too), its stdout
+    discarded and its stderr written to the file `log` (for wait_for's failure message)."""
+    with open(log, "w") as err:
+        return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err,
+                                start_new_session=True)
+
+
 def run_ok(cmd, timeout=600):
     """Run `cmd` to completion (at most `timeout` s); a failure shows its stderr."""
     result = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)

@@ -1,6 +1,7 @@
 """Rows of RESULTS' Experiment V detail table ("The dgail runs in detail") from run directories.
 
-    python scripts/experiment_v_rows.py ROOT/runs/<kind>/dgail/push/n100-s<seed> [...]
+    python experiments/demo-quality/experiment_v_rows.py \
+        ROOT/runs/<kind>/dgail/push/n100-s<seed> [...]
 
 Per run: its kind of demonstrations and seed (from the dgail sweep layout
 <kind>/<method>/<task>/n<N>-s<seed>); the monitor success of epoch 0 (after BC pretraining and
@@ -14,7 +15,9 @@ import sys
 from pathlib import Path
 
 from dgail.runs import RunDir
-from readings_table import epoch_mean, heldout_doc  # scripts/readings_table.py, beside this one
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "paper-readings"))
+from readings_table import epoch_mean, heldout_doc  # noqa: E402  experiments/paper-readings/
 
 
 def row(run: Path) -> str:

@@ -4,7 +4,7 @@
 # held-out tasks). Every step skips what is done and resumes what was interrupted, so rerunning
 # the same command continues the experiment.
 #
-#   bash scripts/experiment_v.sh ROOT [JOBS_AT_ONCE]
+#   bash experiments/demo-quality/experiment_v.sh ROOT [JOBS_AT_ONCE]
 #
 # ROOT/demos/   expert.h5      the builtin expert
 #               noise0.3.h5    the same with Gaussian action noise 0.3

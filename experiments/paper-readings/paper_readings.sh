@@ -5,8 +5,8 @@
 # held-out tasks. Every step skips
 # what is done and resumes what was interrupted, so rerunning the same command continues.
 #
-#   bash scripts/paper_readings.sh ROOT NAME [NAME ...]     # the named runs, one after another
-#   bash scripts/paper_readings.sh ROOT --list              # the names and their options
+#   bash experiments/paper-readings/paper_readings.sh ROOT NAME [NAME ...]  # the runs, in turn
+#   bash experiments/paper-readings/paper_readings.sh ROOT --list           # names, options
 #
 # ROOT/demos/ holds the demonstrations (recorded on first use), ROOT/runs/<NAME>/ the runs.
 # EXTRA="--compile" adds options to a new run (config.json records them; a resume reuses them).

@@ -1,7 +1,8 @@
 """Where a pick-and-place policy fails: final vs ever success, goals in the air vs on the table,
 and per failed task how the block moved after its closest approach.
 
-    python scripts/failure_modes.py POLICY EPISODES       (validation tasks: held-out seed 1)
+    python experiments/input-clip/failure_modes.py POLICY EPISODES
+        (validation tasks: held-out seed 1)
 """
 import sys
 

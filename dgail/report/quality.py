@@ -10,7 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from dgail.report import RunInfo, _finish, _pyplot, read_heldout_success
+from dgail.report.plots import _finish, _pyplot
+from dgail.report.results import read_heldout_success
+from dgail.report.runs import RunInfo
 
 
 def quality_points(infos: list[RunInfo]) -> dict[tuple[str, int], dict[str, dict[str, list]]]:

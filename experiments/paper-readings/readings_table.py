@@ -1,6 +1,7 @@
 """Rows of RESULTS' "The paper's open readings" tables from run directories.
 
-    python scripts/readings_table.py RUN [RUN ...] [--checkpoint last|best|epoch-N]
+    python experiments/paper-readings/readings_table.py RUN [RUN ...] \
+        [--checkpoint last|best|epoch-N]
 
 Per run: epochs run; success / EWMA on the monitor tasks at epochs 10, 20, 30, 40; the mean
 success over epochs 21-30 and 21-40 and the mean success at any step over 21-40; D's accuracy and

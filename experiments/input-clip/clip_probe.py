@@ -1,8 +1,10 @@
 """Success of one saved policy under different input clips (inference only), on the same
 held-out tasks: does the normaliser's clip hide states the policy needs to see?
 
-    python scripts/clip_probe.py POLICY EPISODES [CLIP ...]      (CLIP 0: the clip it was saved with)
-    e.g. python scripts/clip_probe.py dgail/builtin/expert-pick-and-place.safetensors 500 0 5 10
+    python experiments/input-clip/clip_probe.py POLICY EPISODES [CLIP ...]
+        (CLIP 0: the clip it was saved with), e.g.
+    python experiments/input-clip/clip_probe.py \
+        dgail/builtin/expert-pick-and-place.safetensors 500 0 5 10
 
 Tasks: `--seed 1` held-out seeds (the validation tasks of docs/RESULTS.md, disjoint from the
 seed-0 test tasks that `dgail eval` uses by default).
