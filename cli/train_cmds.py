@@ -94,11 +94,13 @@ def train(
         "block: 'c4' (quarter turns), 'so2' (any angle) or 'none' (default; bc and dgail below "
         "1000 demos: c4).", "--demo-rotate"),
     demo_failures: Optional[str] = _opt(
-        "dgail: 'relabel' gives each demonstration that misses its goal the goal it did reach "
-        "(its final achieved goal), 'keep' (default) leaves it as recorded.", "--demo-failures"),
+        "dgail, bc, ddpgfd: 'relabel' gives each demonstration that misses its goal the goal it "
+        "did reach (its final achieved goal), 'keep' leaves it as recorded. Default: dgail "
+        "relabels when the file has failures (it says so).", "--demo-failures"),
     demo_idle: Optional[str] = _opt(
-        "dgail: 'skip' learns from no idle step (no motion, gripper unchanged) taken before a "
-        "demonstration reaches its goal, 'keep' (default) from every step.", "--demo-idle"),
+        "dgail, bc, ddpgfd: 'skip' learns from no idle step (no motion, gripper unchanged) taken "
+        "before a demonstration reaches its goal, 'keep' from every step. Default: dgail skips "
+        "them when they are 5 % of the steps or more (it says so).", "--demo-idle"),
     gen_relabel: Optional[float] = _opt("dgail: the same 'future' relabelling of the generator's "
                                         "transitions for D and the critic (0).", "--gen-relabel"),
     demo_ratio: Optional[float] = _opt("Demo samples per exploration sample (1).", "--demo-ratio"),

@@ -116,11 +116,13 @@ HER_OPTIONS = {
 }
 DDPGFD_OPTIONS = {**HER_OPTIONS, "demo_ratio": "demo_ratio", "bc_weight": "bc_weight",
                   "q_filter": "q_filter", "num_demos": "num_demos", "demo_relabel": "demo_relabel",
-                  "demo_rotate": "demo_rotate"}
+                  "demo_rotate": "demo_rotate", "demo_failures": "demo_failures",
+                  "demo_idle": "demo_idle"}
 BC_OPTIONS = {**LOOP_OPTIONS, "norm_clip": "loop.ddpg.norm_clip",
               "input_frame": "loop.ddpg.input_frame", "updates": "updates_per_cycle",
               "batch_size": "batch_size", "num_demos": "num_demos", "demo_relabel": "demo_relabel",
-              "demo_rotate": "demo_rotate"}
+              "demo_rotate": "demo_rotate", "demo_failures": "demo_failures",
+              "demo_idle": "demo_idle"}
 SGAIL_OPTIONS = {**LOOP_OPTIONS, **DISC_OPTIONS, "n_steps": "n_steps",
                  "norm_clip": "loop.ddpg.norm_clip", "input_frame": "loop.ddpg.input_frame"}
 
@@ -202,6 +204,43 @@ def few_demo_defaults(method: str, task: str, n_demos: int | None, preset: str |
     if preset is not None or n_demos is None or n_demos >= few_demos_below(method, task):
         return {}
     return dict(FEW_DEMO_DEFAULTS.get(method, {}))
+
+
+DEMO_QUALITY_DEFAULTS = {"dgail": {"demo_failures": "relabel", "demo_idle": "skip"}}
+"""Per method, what `dgail train` does with imperfect demonstrations (dgail.data.imperfect),
+each only where the file needs it (demo_quality_defaults); options a user gives still win."""
+IDLE_SHARE = 0.05
+"""Skip idle steps when at least this share of the steps are idle before the goal is reached
+(the keyboard-style demonstrator: 16 %; the builtin expert: 0.04 %)."""
+
+
+def demo_quality_defaults(method: str, demos, preset: str | None = None
+                          ) -> list[tuple[str, Any, str]]:
+    """(option, value, why) that `dgail train` adds for `method` learning from `demos` (the
+    episodes it will learn from), judged from the demonstrations themselves: their goals and
+    achieved goals (the success metadata is not needed) and their actions."""
+    from dgail.data.imperfect import goal_reached, moving_steps
+    from dgail.envs import success_threshold
+
+    wanted = DEMO_QUALITY_DEFAULTS.get(method, {})
+    if preset is not None or not wanted:
+        return []
+    threshold = success_threshold(demos.task)
+    out = []
+    failed = int((~goal_reached(demos.achieved_goals[:, -1], demos.desired_goals[:, -1],
+                                threshold)).sum())
+    n = demos.n_episodes
+    if "demo_failures" in wanted and failed:
+        every = "all" if failed == n else f"{failed} of"
+        out.append(("demo_failures", wanted["demo_failures"],
+                    f"{every} {n} demonstrations miss their goal at the last step: each is "
+                    f"given the goal it reached (--demo-failures keep: as recorded)"))
+    idle = 1.0 - float(moving_steps(demos, threshold).mean())
+    if "demo_idle" in wanted and idle >= IDLE_SHARE:
+        out.append(("demo_idle", wanted["demo_idle"],
+                    f"{100 * idle:.0f} % of the demonstrations' steps are idle before their "
+                    f"goal is reached: those are skipped (--demo-idle keep: all steps)"))
+    return out
 
 
 def _dgail_default():

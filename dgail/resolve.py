@@ -11,7 +11,8 @@ from pathlib import Path
 from typing import Any, Callable
 
 import dgail.methods as methods
-from dgail.methods import (build_config, default_demos, default_demos_path, default_num_demos,
+from dgail.methods import (DEMO_QUALITY_DEFAULTS, build_config, default_demos,
+                           default_demos_path, default_num_demos, demo_quality_defaults,
                            early_stop, few_demo_defaults, few_demos_below, get_method,
                            preset_settings, resume_plan)
 
@@ -115,6 +116,12 @@ def resolve_training(method: str = "dgail", demos: str | Path | None = None,
             choose(f"{n_demos} demonstrations (fewer than "
                            f"{few_demos_below(method, task)}): --{key.replace('_', '-')} "
                            f"{value} (docs/methods.md)")
+    if spec.needs_demos and demos is not None and method in DEMO_QUALITY_DEFAULTS:
+        data = load_demos(demos, task=task, max_episodes=n_demos)
+        for key, value, why in demo_quality_defaults(method, data, preset):
+            if options.get(key) is None:
+                options[key] = value
+                choose(f"{why} (docs/methods.md)")
     config = build_config(method, task, options, demos=str(demos) if demos else None,
                           preset=preset, n_demos=n_demos)
     return TrainingPlan(method, config, Path(demos) if demos else None, None, choices)

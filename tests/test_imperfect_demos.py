@@ -119,3 +119,39 @@ def test_cli_records_the_choices(tmp_path, keyboard_file, cli):
     assert result.exit_code == 0, result.output
     config = json.loads((run / "config.json").read_text())
     assert config["demo_failures"] == "relabel" and config["demo_idle"] == "skip"
+
+
+def test_train_chooses_the_handling_from_the_file_and_says_so(tmp_path, keyboard_file, demo_file):
+    from dgail.resolve import resolve_training
+
+    said = []
+    plan = resolve_training("dgail", keyboard_file, epochs=1, seed=0, say=said.append)
+    demos = read_demos(keyboard_file)
+    failed = int((demos.success == 0).sum())
+    assert plan.config.demo_idle == "skip"  # the keyboard demonstrator waits between presses
+    assert any("idle before their goal" in line for line in said)
+    if failed:
+        assert plan.config.demo_failures == "relabel"
+        assert any(f"{failed} of 12 demonstrations miss their goal" in line for line in said)
+    # every episode of the scripted reach-the-block file fails: all relabelled, and said so
+    scripted = read_demos(demo_file)
+    plan = resolve_training("dgail", demo_file, epochs=1, seed=0, say=said.append)
+    assert plan.config.demo_failures == "relabel"
+    if (scripted.success == 0).all():
+        assert any(f"all {scripted.n_episodes} demonstrations miss" in line for line in said)
+    # what the user gives wins; the paper's presets keep the demonstrations as recorded
+    plan = resolve_training("dgail", keyboard_file, epochs=1, seed=0, demo_failures="keep",
+                            demo_idle="keep")
+    assert (plan.config.demo_failures, plan.config.demo_idle) == ("keep", "keep")
+    plan = resolve_training("dgail", keyboard_file, preset="paper", epochs=1, seed=0)
+    assert (plan.config.demo_failures, plan.config.demo_idle) == ("keep", "keep")
+
+
+def test_expert_demonstrations_are_left_as_recorded(tmp_path):
+    from dgail.data.record import RecordConfig, record_demos
+    from dgail.resolve import resolve_training
+
+    path = record_demos(RecordConfig("push", 10, n_envs=10, workers=0), tmp_path / "expert.h5")
+    plan = resolve_training("dgail", path, epochs=1, seed=0)
+    assert (plan.config.demo_failures, plan.config.demo_idle) == ("keep", "keep")
+    assert not any("idle" in line or "miss their goal" in line for line in plan.choices)

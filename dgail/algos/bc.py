@@ -20,6 +20,7 @@ from dgail.data import Demos
 from dgail.errors import DgailError
 from dgail.loop import LoopConfig, Trainer
 from dgail.offpolicy import split_batch
+from dgail.data.imperfect import check_demo_handling
 from dgail.symmetry import check_rotation
 
 
@@ -37,6 +38,11 @@ class BCConfig:
     """Beyond the paper: turn each sampled demonstration pair about the vertical axis through
     its block, 'c4' by a random quarter turn, 'so2' by a random angle (dgail.symmetry); 'none'
     = as recorded."""
+    demo_failures: str = "keep"
+    """'relabel': each demonstration that misses its goal gets the goal it reached
+    (dgail.data.imperfect); 'keep' = as recorded."""
+    demo_idle: str = "keep"
+    """'skip': no idle step taken before a demonstration reaches its goal is sampled."""
     num_demos: int | None = None
     """Use only the first N demonstration episodes (None: all)."""
     demos: str | None = None
@@ -46,6 +52,7 @@ class BCConfig:
             raise DgailError("updates_per_cycle and batch_size must be >= 1")
         check_probability("demo_relabel", self.demo_relabel)
         check_rotation(self.demo_rotate)
+        check_demo_handling(self.demo_failures, self.demo_idle)
 
 
 class BC(Trainer):

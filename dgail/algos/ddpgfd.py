@@ -19,6 +19,7 @@ from dgail.configs import check_probability
 from dgail.data import Demos
 from dgail.errors import DgailError
 from dgail.offpolicy import bc_term
+from dgail.data.imperfect import check_demo_handling
 from dgail.symmetry import check_rotation
 
 
@@ -38,6 +39,11 @@ class DDPGfDConfig(HERConfig):
     """Beyond the paper: turn each sampled demonstration pair about the vertical axis through
     its block, 'c4' by a random quarter turn, 'so2' by a random angle (dgail.symmetry); 'none'
     = as recorded."""
+    demo_failures: str = "keep"
+    """'relabel': each demonstration that misses its goal gets the goal it reached
+    (dgail.data.imperfect); 'keep' = as recorded."""
+    demo_idle: str = "keep"
+    """'skip': no idle step taken before a demonstration reaches its goal is sampled."""
     num_demos: int | None = None
     demos: str | None = None
 
@@ -50,6 +56,7 @@ class DDPGfDConfig(HERConfig):
         if self.demo_relabel is not None:
             check_probability("demo_relabel", self.demo_relabel)
         check_rotation(self.demo_rotate)
+        check_demo_handling(self.demo_failures, self.demo_idle)
 
 
 class DDPGfD(DDPGHER):
