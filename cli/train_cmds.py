@@ -96,7 +96,7 @@ def train(
     demo_failures: Optional[str] = _opt(
         "dgail, bc, ddpgfd: 'relabel' gives each demonstration that misses its goal the goal it "
         "did reach (its final achieved goal), 'keep' leaves it as recorded. Default: dgail "
-        "relabels when the file has failures (it says so).", "--demo-failures"),
+        "relabels when 5 % of the episodes or more fail (it says so).", "--demo-failures"),
     demo_idle: Optional[str] = _opt(
         "dgail, bc, ddpgfd: 'skip' learns from no idle step (no motion, gripper unchanged) taken "
         "before a demonstration reaches its goal, 'keep' from every step. Default: dgail skips "

@@ -212,6 +212,10 @@ each only where the file needs it (demo_quality_defaults); options a user gives 
 IDLE_SHARE = 0.05
 """Skip idle steps when at least this share of the steps are idle before the goal is reached
 (the keyboard-style demonstrator: 16 %; the builtin expert: 0.04 %)."""
+FAILED_SHARE = 0.05
+"""Relabel failed demonstrations when at least this share of the episodes failed (the
+keyboard-style demonstrator: 22 %; the builtin expert's recordings: 0.2 % of 1000, 0.4 % of
+10 000, left as recorded: their runs were measured so)."""
 
 
 def demo_quality_defaults(method: str, demos, preset: str | None = None
@@ -230,7 +234,7 @@ def demo_quality_defaults(method: str, demos, preset: str | None = None
     failed = int((~goal_reached(demos.achieved_goals[:, -1], demos.desired_goals[:, -1],
                                 threshold)).sum())
     n = demos.n_episodes
-    if "demo_failures" in wanted and failed:
+    if "demo_failures" in wanted and failed >= FAILED_SHARE * n:
         every = "all" if failed == n else f"{failed} of"
         out.append(("demo_failures", wanted["demo_failures"],
                     f"{every} {n} demonstrations miss their goal at the last step: each is "

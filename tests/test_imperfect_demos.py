@@ -133,7 +133,7 @@ def test_train_chooses_the_handling_from_the_file_and_says_so(tmp_path, keyboard
     if failed:
         assert plan.config.demo_failures == "relabel"
         assert any(f"{failed} of 12 demonstrations miss their goal" in line for line in said)
-    # every episode of the scripted reach-the-block file fails: all relabelled, and said so
+    # the scripted reach-the-block file: its failures relabelled (every one failed: said so)
     scripted = read_demos(demo_file)
     plan = resolve_training("dgail", demo_file, epochs=1, seed=0, say=said.append)
     assert plan.config.demo_failures == "relabel"
@@ -155,3 +155,25 @@ def test_expert_demonstrations_are_left_as_recorded(tmp_path):
     plan = resolve_training("dgail", path, epochs=1, seed=0)
     assert (plan.config.demo_failures, plan.config.demo_idle) == ("keep", "keep")
     assert not any("idle" in line or "miss their goal" in line for line in plan.choices)
+
+
+def test_a_few_failures_in_many_episodes_are_left_as_recorded(keyboard_file):
+    """The builtin expert's 1000 demonstrations hold 2 failures: under FAILED_SHARE they are
+    kept, so the runs measured on them do not change."""
+    from dataclasses import replace
+
+    from dgail.methods import FAILED_SHARE, demo_quality_defaults
+
+    fixed, _ = relabel_failures(read_demos(keyboard_file), success_threshold("push"))
+    keys = ("observations", "achieved_goals", "desired_goals", "actions", "rewards",
+            "is_success", "eef_pos", "seeds", "success")
+    many = replace(fixed, **{k: np.concatenate([getattr(fixed, k)] * 2) for k in keys})
+    assert many.n_episodes == 24
+    goals = many.desired_goals.copy()
+    goals[0] += 0.3  # one episode of 24 now misses its goal: 4 %, under the 5 %
+    one_failure = replace(many, desired_goals=goals)
+    chosen = {key for key, _, _ in demo_quality_defaults("dgail", one_failure)}
+    assert 1 / 24 < FAILED_SHARE and "demo_failures" not in chosen
+    goals[1] += 0.3  # two of 24: 8 %
+    chosen = {key for key, _, _ in demo_quality_defaults("dgail", replace(many, desired_goals=goals))}
+    assert "demo_failures" in chosen
