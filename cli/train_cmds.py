@@ -95,8 +95,8 @@ def train(
         "1000 demos: c4).", "--demo-rotate"),
     demo_failures: Optional[str] = _opt(
         "dgail, bc, ddpgfd: 'relabel' gives each demonstration that misses its goal the goal it "
-        "did reach (its final achieved goal), 'keep' leaves it as recorded. Default: dgail "
-        "relabels when 5 % of the episodes or more fail (it says so).", "--demo-failures"),
+        "did reach (its final achieved goal), 'keep' (default) leaves it as recorded.",
+        "--demo-failures"),
     demo_idle: Optional[str] = _opt(
         "dgail, bc, ddpgfd: 'skip' learns from no idle step (no motion, gripper unchanged) taken "
         "before a demonstration reaches its goal, 'keep' from every step. Default: dgail skips "

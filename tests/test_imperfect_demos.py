@@ -121,30 +121,37 @@ def test_cli_records_the_choices(tmp_path, keyboard_file, cli):
     assert config["demo_failures"] == "relabel" and config["demo_idle"] == "skip"
 
 
-def test_train_chooses_the_handling_from_the_file_and_says_so(tmp_path, keyboard_file, demo_file):
+def test_train_chooses_the_handling_from_the_file_and_says_so(tmp_path, keyboard_file):
     from dgail.resolve import resolve_training
 
     said = []
     plan = resolve_training("dgail", keyboard_file, epochs=1, seed=0, say=said.append)
-    demos = read_demos(keyboard_file)
-    failed = int((demos.success == 0).sum())
     assert plan.config.demo_idle == "skip"  # the keyboard demonstrator waits between presses
     assert any("idle before their goal" in line for line in said)
-    if failed:
-        assert plan.config.demo_failures == "relabel"
-        assert any(f"{failed} of 12 demonstrations miss their goal" in line for line in said)
-    # the scripted reach-the-block file: its failures relabelled (every one failed: said so)
-    scripted = read_demos(demo_file)
-    plan = resolve_training("dgail", demo_file, epochs=1, seed=0, say=said.append)
-    assert plan.config.demo_failures == "relabel"
-    if (scripted.success == 0).all():
-        assert any(f"all {scripted.n_episodes} demonstrations miss" in line for line in said)
+    assert plan.config.demo_failures == "keep"  # relabelling is an option, not a default
     # what the user gives wins; the paper's presets keep the demonstrations as recorded
-    plan = resolve_training("dgail", keyboard_file, epochs=1, seed=0, demo_failures="keep",
+    plan = resolve_training("dgail", keyboard_file, epochs=1, seed=0, demo_failures="relabel",
                             demo_idle="keep")
-    assert (plan.config.demo_failures, plan.config.demo_idle) == ("keep", "keep")
+    assert (plan.config.demo_failures, plan.config.demo_idle) == ("relabel", "keep")
     plan = resolve_training("dgail", keyboard_file, preset="paper", epochs=1, seed=0)
     assert (plan.config.demo_failures, plan.config.demo_idle) == ("keep", "keep")
+
+
+def test_a_relabelling_default_says_how_many_failed(demo_file, monkeypatch):
+    """Where a method's defaults relabel failures (DEMO_QUALITY_DEFAULTS), the line says how
+    many episodes failed, "all" when every one did."""
+    import dgail.methods as methods
+    from dgail.resolve import resolve_training
+
+    monkeypatch.setitem(methods.DEMO_QUALITY_DEFAULTS, "dgail", {"demo_failures": "relabel"})
+    scripted = read_demos(demo_file)
+    said = []
+    plan = resolve_training("dgail", demo_file, epochs=1, seed=0, say=said.append)
+    assert plan.config.demo_failures == "relabel"
+    failed = int((scripted.success == 0).sum())
+    every = "all" if failed == scripted.n_episodes else f"{failed} of"
+    assert any(f"{every} {scripted.n_episodes} demonstrations miss their goal" in line
+               for line in said)
 
 
 def test_expert_demonstrations_are_left_as_recorded(tmp_path):
@@ -157,13 +164,16 @@ def test_expert_demonstrations_are_left_as_recorded(tmp_path):
     assert not any("idle" in line or "miss their goal" in line for line in plan.choices)
 
 
-def test_a_few_failures_in_many_episodes_are_left_as_recorded(keyboard_file):
-    """The builtin expert's 1000 demonstrations hold 2 failures: under FAILED_SHARE they are
-    kept, so the runs measured on them do not change."""
+def test_a_few_failures_in_many_episodes_are_left_as_recorded(keyboard_file, monkeypatch):
+    """Where failures are relabelled by default: the builtin expert's 1000 demonstrations hold
+    2 failures, under FAILED_SHARE, and would be kept as recorded."""
     from dataclasses import replace
 
+    import dgail.methods as methods
     from dgail.methods import FAILED_SHARE, demo_quality_defaults
 
+    monkeypatch.setitem(methods.DEMO_QUALITY_DEFAULTS, "dgail",
+                        {"demo_failures": "relabel", "demo_idle": "skip"})
     fixed, _ = relabel_failures(read_demos(keyboard_file), success_threshold("push"))
     keys = ("observations", "achieved_goals", "desired_goals", "actions", "rewards",
             "is_success", "eef_pos", "seeds", "success")
