@@ -57,3 +57,9 @@ def test_status_done_partial_todo_and_the_zeta_stage(tmp_path):
     fake_run(tmp_path, zeta[-1].name, 50)
     assert runner.stage(zeta[0], tmp_path, runs) == 100  # all at 50: on to 100
     assert runner.epoch_seconds(tmp_path / "runs" / zeta[0].name) == 60.0
+
+
+def test_the_epoch_the_ewma_stays_above_95_from():
+    assert runner.first_sustained([0.5, 0.96, 0.94, 0.95, 0.97]) == 4
+    assert runner.first_sustained([0.96, 0.97]) == 1
+    assert runner.first_sustained([0.96, 0.9]) is None

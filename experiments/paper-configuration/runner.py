@@ -8,6 +8,7 @@ experiments at its configuration"): every run, in the order they are worth runni
     python runner.py ROOT run NAME [NAME ...] # these runs only
     python runner.py ROOT sync [--dest DIR]   # copy config.json, metrics.csv, eval/ and the
                                               # finished policies into the repository
+    python runner.py ROOT table [GROUP]       # a markdown row per run (default group 1-seeds)
 
 ROOT/demos/ holds the demonstrations (recorded on first use), ROOT/runs/<name>/ the runs. Each
 step skips what is done and resumes what was interrupted (`dgail train --resume`), so rerunning
@@ -272,6 +273,42 @@ def sync(root: Path, dest: Path) -> None:
         print(f"{r.name}: {epochs_done(src)} epochs")
 
 
+def first_sustained(ewma: list[float], level: float = 0.95) -> int | None:
+    """The 1-based epoch from which the EWMA stays >= level to the last epoch (None: never)."""
+    start = None
+    for i, value in enumerate(ewma):
+        if value >= level:
+            start = i + 1 if start is None else start
+        else:
+            start = None
+    return start
+
+
+def table_rows(root: Path, group: str) -> list[str]:
+    """Per run of `group`: epochs so far, the last EWMA, the epoch the EWMA is >= 95 % from,
+    and the held-out success of its last checkpoint on each task seed evaluated."""
+    rows = []
+    for r in runs():
+        if r.group != group:
+            continue
+        run_dir = root / "runs" / r.name
+        path = run_dir / "metrics.csv"
+        if not path.exists():
+            rows.append(f"| {r.name} | 0 / {r.epochs} | | | not started |")
+            continue
+        ewma = [float(x["eval/success_ewma"]) for x in csv.DictReader(path.open())]
+        held = []
+        for seed in r.heldout_seeds:
+            f = run_dir / "eval" / f"heldout-last-n500-s{seed}.json"
+            if f.exists():
+                held.append(f"{100 * json.loads(f.read_text())['success_rate']:.1f} % "
+                            f"(task seed {seed})")
+        start = first_sustained(ewma)
+        rows.append(f"| {r.name} | {len(ewma)} / {r.epochs} | {ewma[-1]:.3f} | "
+                    f"{start if start else 'not yet'} | {', '.join(held) or 'not yet'} |")
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("root", type=Path)
@@ -281,12 +318,16 @@ def main() -> None:
     run.add_argument("names", nargs="*")
     s = sub.add_parser("sync")
     s.add_argument("--dest", type=Path, default=DEST)
+    t = sub.add_parser("table")
+    t.add_argument("group", nargs="?", default="1-seeds")
     args = parser.parse_args()
     root = args.root.expanduser().resolve()
     if args.what == "status":
         show_status(root)
     elif args.what == "run":
         run_all(root, args.names)
+    elif args.what == "table":
+        print("\n".join(table_rows(root, args.group)))
     else:
         sync(root, args.dest)
 
