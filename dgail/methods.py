@@ -209,9 +209,10 @@ def few_demo_defaults(method: str, task: str, n_demos: int | None, preset: str |
 DEMO_QUALITY_DEFAULTS = {"dgail": {"demo_idle": "skip"}}
 """Per method, what `dgail train` does with imperfect demonstrations (dgail.data.imperfect),
 each only where the file needs it (demo_quality_defaults); options a user gives still win.
-dgail skips idle steps: on the keyboard-style demonstrator's 100 push episodes (seed 0, 20
-epochs) the monitor's mean over epochs 11-19 rose from 0.526 to 0.718 and the held-out success
-from 52.6 % (40 epochs) to 66.8 % (docs/results/exp5-demo-quality, 7.1). Relabelling failures
+dgail skips idle steps: on the keyboard-style demonstrator's 100 push episodes (20 epochs) the
+monitor's mean over epochs 11-19 rose from 0.526 / 0.548 to 0.718 / 0.730 (seeds 0 / 1) and the
+held-out success from 52.6 / 53.6 % (40 epochs) to 66.8 / 73.6 % (docs/results/exp5-demo-quality,
+7.1). Relabelling failures
 (`demo_failures`) is not a default: on the same demonstrations it left the monitor where it was
 (0.522 alone against 0.526; 0.696 with the skip against 0.718)."""
 IDLE_SHARE = 0.05
