@@ -173,7 +173,8 @@ def _keep_every_input(onnx, model, spec) -> None:
 
 
 def onnx_session(path: str | Path, threads: int = 1):
-    """An onnxruntime session on the CPU, with `threads` intra-op threads."""
+    """An onnxruntime InferenceSession for the graph at `path`, on the CPU, with `threads`
+    intra-op threads."""
     _, ort = require_onnx()
     options = ort.SessionOptions()
     options.intra_op_num_threads = threads

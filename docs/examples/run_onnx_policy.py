@@ -24,7 +24,8 @@ INPUTS = ("observation", "achieved_goal", "desired_goal")
 
 
 def load(path: str) -> tuple[ort.InferenceSession, dict[str, str]]:
-    """The graph's session (CPU, one thread: a batch of one is fastest so) and its metadata."""
+    """The graph's onnxruntime InferenceSession (CPU, one thread: a batch of one is fastest so)
+    and its metadata."""
     options = ort.SessionOptions()
     options.intra_op_num_threads = 1
     session = ort.InferenceSession(path, options, providers=["CPUExecutionProvider"])
