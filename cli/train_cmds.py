@@ -101,6 +101,11 @@ def train(
         "dgail, bc, ddpgfd: 'skip' learns from no idle step (no motion, gripper unchanged) taken "
         "before a demonstration reaches its goal, 'keep' from every step. Default: dgail skips "
         "them when they are 5 % of the steps or more (it says so).", "--demo-idle"),
+    demo_speed: Optional[str] = _opt(
+        "dgail, bc, ddpgfd: 'full' scales the motion of every demonstration action by one "
+        "factor per file, so that its typical motion command (the median before the goal is "
+        "reached) becomes the largest the arm allows; 'keep' (default) as recorded.",
+        "--demo-speed"),
     gen_relabel: Optional[float] = _opt("dgail: the same 'future' relabelling of the generator's "
                                         "transitions for D and the critic (0).", "--gen-relabel"),
     demo_ratio: Optional[float] = _opt("Demo samples per exploration sample (1).", "--demo-ratio"),
@@ -175,7 +180,7 @@ def train(
 TRAIN_PANELS = {
     "Start here": ("method", "demos", "env", "num_demos", "epochs", "seed", "preset",
                    "until_success", "resume", "run_dir", "out", "device"),
-    "Demonstrations": ("demo_failures", "demo_idle", "demo_rotate", "demo_relabel", "demo_ratio",
+    "Demonstrations": ("demo_failures", "demo_idle", "demo_speed", "demo_rotate", "demo_relabel", "demo_ratio",
                        "val_demos"),
     "Method": ("zeta1", "zeta2", "zeta3", "bc_weight", "q_filter", "pretrain_steps", "noise",
                "random_eps", "reward_form", "input_frame", "disc_lr", "disc_updates", "updates",

@@ -20,7 +20,7 @@ from dgail.versions import __version__
 from dgail.configs import from_dict, to_dict
 from dgail.checkpoints import (load_module, load_optimizer, policy_meta,
                                read_checkpoint, save_checkpoint)
-from dgail.data.imperfect import moving_steps, relabel_failures
+from dgail.data.imperfect import full_speed, moving_steps, relabel_failures
 from dgail.envs import (EPISODE_STEPS, VecEnv, rollout, success_threshold, task_seeds,
                         task_spec)
 from dgail.errors import DgailError
@@ -200,6 +200,9 @@ class Trainer:
         recorded = demos
         if failures == "relabel":  # dgail.data.imperfect: every episode a valid demonstration
             demos, _ = relabel_failures(demos, success_threshold(self.loop.task))
+        if getattr(self.config, "demo_speed", "keep") == "full":  # the arm's full speed
+            demos, _ = full_speed(demos, success_threshold(self.loop.task),
+                                  float(self.spec.max_action))
         self.demo_buffer, self.demo_success_rate = demo_replay(demos, self.loop.task, num_demos)
         if demos is not recorded:  # the success rate as recorded, for the metrics
             self.demo_success_rate = float(recorded.success[:len(self.demo_buffer)].mean())

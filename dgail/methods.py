@@ -105,7 +105,7 @@ DGAIL_OPTIONS = {
     "bc_weight": "bc_weight", "q_filter": "bc_q_filter", "im_rows": "im_rows",
     "target_updates": "target_updates", "pretrain_steps": "pretrain_steps",
     "demo_relabel": "demo_relabel", "gen_relabel": "gen_relabel", "demo_rotate": "demo_rotate",
-    "demo_failures": "demo_failures", "demo_idle": "demo_idle",
+    "demo_failures": "demo_failures", "demo_idle": "demo_idle", "demo_speed": "demo_speed",
 }
 DDPG_GAIL_OPTIONS = {k: v for k, v in DGAIL_OPTIONS.items()
                      if k not in ("zeta2", "zeta3", "actor_on_demos", "action_loss_mean",
@@ -117,12 +117,12 @@ HER_OPTIONS = {
 DDPGFD_OPTIONS = {**HER_OPTIONS, "demo_ratio": "demo_ratio", "bc_weight": "bc_weight",
                   "q_filter": "q_filter", "num_demos": "num_demos", "demo_relabel": "demo_relabel",
                   "demo_rotate": "demo_rotate", "demo_failures": "demo_failures",
-                  "demo_idle": "demo_idle"}
+                  "demo_idle": "demo_idle", "demo_speed": "demo_speed"}
 BC_OPTIONS = {**LOOP_OPTIONS, "norm_clip": "loop.ddpg.norm_clip",
               "input_frame": "loop.ddpg.input_frame", "updates": "updates_per_cycle",
               "batch_size": "batch_size", "num_demos": "num_demos", "demo_relabel": "demo_relabel",
               "demo_rotate": "demo_rotate", "demo_failures": "demo_failures",
-              "demo_idle": "demo_idle"}
+              "demo_idle": "demo_idle", "demo_speed": "demo_speed"}
 SGAIL_OPTIONS = {**LOOP_OPTIONS, **DISC_OPTIONS, "n_steps": "n_steps",
                  "norm_clip": "loop.ddpg.norm_clip", "input_frame": "loop.ddpg.input_frame"}
 

@@ -42,6 +42,7 @@ class BCConfig:
     """'relabel': each demonstration that misses its goal gets the goal it reached
     (dgail.data.imperfect); 'keep' = as recorded."""
     demo_idle: str = "keep"
+    demo_speed: str = "keep"
     """'skip': no idle step taken before a demonstration reaches its goal is sampled."""
     num_demos: int | None = None
     """Use only the first N demonstration episodes (None: all)."""
@@ -52,7 +53,7 @@ class BCConfig:
             raise DgailError("updates_per_cycle and batch_size must be >= 1")
         check_probability("demo_relabel", self.demo_relabel)
         check_rotation(self.demo_rotate)
-        check_demo_handling(self.demo_failures, self.demo_idle)
+        check_demo_handling(self.demo_failures, self.demo_idle, self.demo_speed)
 
 
 class BC(Trainer):

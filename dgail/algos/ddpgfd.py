@@ -43,6 +43,7 @@ class DDPGfDConfig(HERConfig):
     """'relabel': each demonstration that misses its goal gets the goal it reached
     (dgail.data.imperfect); 'keep' = as recorded."""
     demo_idle: str = "keep"
+    demo_speed: str = "keep"
     """'skip': no idle step taken before a demonstration reaches its goal is sampled."""
     num_demos: int | None = None
     demos: str | None = None
@@ -56,7 +57,7 @@ class DDPGfDConfig(HERConfig):
         if self.demo_relabel is not None:
             check_probability("demo_relabel", self.demo_relabel)
         check_rotation(self.demo_rotate)
-        check_demo_handling(self.demo_failures, self.demo_idle)
+        check_demo_handling(self.demo_failures, self.demo_idle, self.demo_speed)
 
 
 class DDPGfD(DDPGHER):

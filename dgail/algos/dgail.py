@@ -116,6 +116,7 @@ class DGAILConfig:
     achieved goal as the goal (dgail.data.imperfect: it shows how to reach that one); 'keep' =
     as recorded."""
     demo_idle: str = "keep"
+    demo_speed: str = "keep"
     """Beyond the paper: 'skip' leaves the idle steps a demonstration takes before reaching its
     goal (no motion commanded, the gripper unchanged) out of every demonstration batch; 'keep'
     = every step."""
@@ -149,7 +150,7 @@ class DGAILConfig:
         check_probability("demo_relabel", self.demo_relabel)
         check_probability("gen_relabel", self.gen_relabel)
         check_rotation(self.demo_rotate)
-        check_demo_handling(self.demo_failures, self.demo_idle)
+        check_demo_handling(self.demo_failures, self.demo_idle, self.demo_speed)
 
     def resolved(self) -> "DGAILConfig":
         """Fill the TD-target clip from the reward's range (the env's [-1/(1-g), 0] would be wrong)."""

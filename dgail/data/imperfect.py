@@ -10,6 +10,12 @@ A person at a keyboard waits between key presses: steps with no motion before th
 `moving_steps` marks the steps worth learning from: every step but those idle ones (the waiting
 after success is kept: holding the block on the goal is what is demonstrated there).
 
+A person at a keyboard also moves slower than the arm can: a key press commands a fixed share of
+the largest step (the keyboard-style demonstrator: half of it, one axis at a time), and a policy
+that imitates the actions moves as slowly, too slowly for far goals within the episode.
+`full_speed` scales the motion part of every demonstration action by one factor per file, so that
+the file's typical motion command becomes the largest the task allows.
+
 Pure numpy on `Demos`; the inputs are never modified.
 """
 
@@ -23,20 +29,23 @@ from dgail.data.hdf5 import Demos
 
 DEMO_FAILURES = ("keep", "relabel")
 DEMO_IDLE = ("keep", "skip")
+DEMO_SPEED = ("keep", "full")
 
 IDLE_ACTION = 0.01
 """A step is idle when every motion entry of its action (all but the gripper's) is below this
 in absolute value: 0.5 mm of commanded end-effector motion on a Fetch task."""
 
 
-def check_demo_handling(failures: str, idle: str) -> None:
-    """A config's demo_failures and demo_idle, or a clear error."""
+def check_demo_handling(failures: str, idle: str, speed: str = "keep") -> None:
+    """A config's demo_failures, demo_idle and demo_speed, or a clear error."""
     from dgail.errors import DgailError
 
     if failures not in DEMO_FAILURES:
         raise DgailError(f"demo_failures must be one of {DEMO_FAILURES}, not {failures!r}")
     if idle not in DEMO_IDLE:
         raise DgailError(f"demo_idle must be one of {DEMO_IDLE}, not {idle!r}")
+    if speed not in DEMO_SPEED:
+        raise DgailError(f"demo_speed must be one of {DEMO_SPEED}, not {speed!r}")
 
 
 def goal_reached(achieved: np.ndarray, desired: np.ndarray, threshold: float) -> np.ndarray:
@@ -79,3 +88,28 @@ def moving_steps(demos: Demos, threshold: float) -> np.ndarray:
     reached = goal_reached(demos.achieved_goals[:, :-1], demos.desired_goals[:, :-1], threshold)
     done = np.maximum.accumulate(reached, axis=1)
     return ~(still & same_grip & ~done)
+
+
+def motion_command(demos: Demos, threshold: float) -> float:
+    """The demonstrations' typical motion command: the median, over the steps that move before
+    their episode's goal is first reached, of the largest motion entry's magnitude (0.0 when no
+    step moves)."""
+    motion = np.abs(demos.actions[..., :-1]).max(axis=-1)
+    reached = goal_reached(demos.achieved_goals[:, :-1], demos.desired_goals[:, :-1], threshold)
+    before = ~np.maximum.accumulate(reached, axis=1)
+    moving = motion[before & (motion >= IDLE_ACTION)]
+    return float(np.median(moving)) if moving.size else 0.0
+
+
+def full_speed(demos: Demos, threshold: float, max_action: float = 1.0) -> tuple[Demos, float]:
+    """`demos` with the motion entries of every action (all but the gripper's) multiplied by
+    max_action / motion_command(demos) and clipped to +-max_action, and that factor; `demos`
+    itself and 1.0 when the typical command is already the largest (or nothing moves)."""
+    command = motion_command(demos, threshold)
+    if command <= 0.0 or command >= max_action:
+        return demos, 1.0
+    factor = max_action / command
+    actions = demos.actions.copy()
+    actions[..., :-1] = np.clip(actions[..., :-1] * factor, -max_action, max_action)
+    attrs = {**demos.attrs, "motion_scaled_by": factor}
+    return dataclasses.replace(demos, actions=actions, attrs=attrs), factor

@@ -163,7 +163,8 @@ def record(root: Path, file: str) -> Path:
         task = next(t for t, short in TASKS.items() if file.startswith(short + "-"))
         n = file.split("-n")[1].split("-")[0]
         path.parent.mkdir(parents=True, exist_ok=True)
-        dgail("demos", "record", "--env", task, "--n", n, "--seed", "0", "--out", str(path))
+        resume = ["--resume"] if path.with_name(path.name + ".parts").exists() else []
+        dgail("demos", "record", "--env", task, "--n", n, "--seed", "0", "--out", str(path), *resume)
     return path
 
 
