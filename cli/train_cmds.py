@@ -102,10 +102,10 @@ def train(
         "before a demonstration reaches its goal, 'keep' from every step. Default: dgail skips "
         "them when they are 5 % of the steps or more (it says so).", "--demo-idle"),
     demo_speed: Optional[str] = _opt(
-        "dgail, bc, ddpgfd: 'full' scales the motion of every demonstration action by one "
-        "factor per file, so that its typical motion command (the median before the goal is "
-        "reached) becomes the largest the arm allows; 'keep' (default) as recorded.",
-        "--demo-speed"),
+        "dgail, bc, ddpgfd: 'contract' makes each two demonstration steps one (the same states, "
+        "the two motions added), 'scale' multiplies every motion by one factor per file so that "
+        "its typical command (the median before the goal) becomes the arm's largest, 'keep' "
+        "(default) as recorded.", "--demo-speed"),
     gen_relabel: Optional[float] = _opt("dgail: the same 'future' relabelling of the generator's "
                                         "transitions for D and the critic (0).", "--gen-relabel"),
     demo_ratio: Optional[float] = _opt("Demo samples per exploration sample (1).", "--demo-ratio"),

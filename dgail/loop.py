@@ -20,7 +20,7 @@ from dgail.versions import __version__
 from dgail.configs import from_dict, to_dict
 from dgail.checkpoints import (load_module, load_optimizer, policy_meta,
                                read_checkpoint, save_checkpoint)
-from dgail.data.imperfect import full_speed, moving_steps, relabel_failures
+from dgail.data.imperfect import contract_time, full_speed, moving_steps, relabel_failures
 from dgail.envs import (EPISODE_STEPS, VecEnv, rollout, success_threshold, task_seeds,
                         task_spec)
 from dgail.errors import DgailError
@@ -200,10 +200,15 @@ class Trainer:
         recorded = demos
         if failures == "relabel":  # dgail.data.imperfect: every episode a valid demonstration
             demos, _ = relabel_failures(demos, success_threshold(self.loop.task))
-        if getattr(self.config, "demo_speed", "keep") == "full":  # the arm's full speed
+        speed = getattr(self.config, "demo_speed", "keep")
+        if speed == "scale":  # the typical motion command made the arm's largest
             demos, _ = full_speed(demos, success_threshold(self.loop.task),
                                   float(self.spec.max_action))
-        self.demo_buffer, self.demo_success_rate = demo_replay(demos, self.loop.task, num_demos)
+        elif speed == "contract":  # two steps made one, to the same states
+            demos = contract_time(demos, float(self.spec.max_action))
+        steps = EPISODE_STEPS // demos.attrs.get("time_contracted", 1)
+        self.demo_buffer, self.demo_success_rate = demo_replay(demos, self.loop.task, num_demos,
+                                                               steps=steps)
         if demos is not recorded:  # the success rate as recorded, for the metrics
             self.demo_success_rate = float(recorded.success[:len(self.demo_buffer)].mean())
         if idle == "skip":  # learn from the steps that move (and all from the goal's reaching)

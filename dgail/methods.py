@@ -218,6 +218,10 @@ held-out success from 52.6 / 53.6 % (40 epochs) to 66.8 / 73.6 % (docs/results/e
 IDLE_SHARE = 0.05
 """Skip idle steps when at least this share of the steps are idle before the goal is reached
 (the keyboard-style demonstrator: 16 %; the builtin expert: 0.04 %)."""
+SLOW_COMMAND = 0.75
+"""Move demonstrations at the arm's full speed when their typical motion command
+(dgail.data.imperfect.motion_command) is at most this share of the largest (the keyboard-style
+demonstrator: 0.5; the builtin expert: 0.98; the expert with action noise 0.3: 0.96)."""
 FAILED_SHARE = 0.05
 """Relabel failed demonstrations when at least this share of the episodes failed (the
 keyboard-style demonstrator: 22 %; the builtin expert's recordings: 0.2 % of 1000, 0.4 % of
@@ -229,7 +233,7 @@ def demo_quality_defaults(method: str, demos, preset: str | None = None
     """(option, value, why) that `dgail train` adds for `method` learning from `demos` (the
     episodes it will learn from), judged from the demonstrations themselves: their goals and
     achieved goals (the success metadata is not needed) and their actions."""
-    from dgail.data.imperfect import goal_reached, moving_steps
+    from dgail.data.imperfect import goal_reached, motion_command, moving_steps
     from dgail.envs import success_threshold
 
     wanted = DEMO_QUALITY_DEFAULTS.get(method, {})
@@ -250,6 +254,13 @@ def demo_quality_defaults(method: str, demos, preset: str | None = None
         out.append(("demo_idle", wanted["demo_idle"],
                     f"{100 * idle:.0f} % of the demonstrations' steps are idle before their "
                     f"goal is reached: those are skipped (--demo-idle keep: all steps)"))
+    if "demo_speed" in wanted:
+        command = motion_command(demos, threshold)
+        if 0.0 < command <= SLOW_COMMAND:
+            out.append(("demo_speed", wanted["demo_speed"],
+                        f"the demonstrations command {100 * command:.0f} % of the arm's largest "
+                        f"motion step: their motion is scaled by {1 / command:.2f} "
+                        f"(--demo-speed keep: as recorded)"))
     return out
 
 

@@ -155,10 +155,14 @@ class EpisodeReplay:
         return gather_transitions(self.data, draws, compute_reward)
 
 
-def demo_replay(demos: "Demos", task: str, num_demos: int | None) -> tuple[EpisodeReplay, float]:
-    """The first `num_demos` episodes of `demos` as a replay buffer, and their success rate."""
+def demo_replay(demos: "Demos", task: str, num_demos: int | None, steps: int | None = None
+                ) -> tuple[EpisodeReplay, float]:
+    """The first `num_demos` episodes of `demos` as a replay buffer, and their success rate;
+    episodes of `steps` steps (the task's episode by default)."""
     from dgail.envs import EPISODE_STEPS
     from dgail.errors import DgailError
+
+    steps = EPISODE_STEPS if steps is None else steps
 
     if demos.task != task:
         raise DgailError(f"{demos.path}: demonstrations are for task {demos.task!r}, not {task!r}")
@@ -170,10 +174,10 @@ def demo_replay(demos: "Demos", task: str, num_demos: int | None) -> tuple[Episo
         raise DgailError(f"{demos.path}: --num-demos {num_demos}, but the file holds only "
                          f"{demos.n_episodes} episodes")
     n = demos.n_episodes if num_demos is None else num_demos
-    if demos.actions.shape[1] != EPISODE_STEPS:
+    if demos.actions.shape[1] != steps:
         raise DgailError(f"{demos.path}: episodes have {demos.actions.shape[1]} steps, "
-                         f"expected {EPISODE_STEPS}")
+                         f"expected {steps}")
     arrays = {k: v[:n] for k, v in demos.episode_arrays().items()}
-    buffer = EpisodeReplay(n, EPISODE_STEPS, {k: v.shape[-1] for k, v in arrays.items()})
+    buffer = EpisodeReplay(n, steps, {k: v.shape[-1] for k, v in arrays.items()})
     buffer.store(arrays)
     return buffer, float(demos.success[:n].mean())

@@ -1,7 +1,9 @@
 """Imperfect demonstrations (dgail.data.imperfect): failed episodes relabelled with the goal they
-reached, idle steps before the goal left out of sampling, and both in a real training."""
+reached, idle steps before the goal left out of sampling, slow demonstrations moved at the arm's
+full speed, and each in a real training."""
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -9,7 +11,7 @@ import pytest
 from dgail.algos.dgail import DGAIL, DGAILConfig
 from dgail.configs import to_dict
 from dgail.data import read_demos
-from dgail.data.imperfect import moving_steps, relabel_failures
+from dgail.data.imperfect import full_speed, motion_command, moving_steps, relabel_failures
 from dgail.envs import RewardFn, success_threshold
 from dgail.errors import DgailError
 from dgail.loop import LoopConfig
@@ -107,6 +109,8 @@ def test_bad_demo_handling_is_a_clear_error():
         DGAILConfig(demo_failures="drop")
     with pytest.raises(DgailError, match="demo_idle"):
         DGAILConfig(demo_idle="yes")
+    with pytest.raises(DgailError, match="demo_speed"):
+        DGAILConfig(demo_speed="fast")
 
 
 def test_cli_records_the_choices(tmp_path, keyboard_file, cli):
@@ -187,3 +191,52 @@ def test_a_few_failures_in_many_episodes_are_left_as_recorded(keyboard_file, mon
     goals[1] += 0.3  # two of 24: 8 %
     chosen = {key for key, _, _ in demo_quality_defaults("dgail", replace(many, desired_goals=goals))}
     assert "demo_failures" in chosen
+
+
+def test_slow_demonstrations_are_moved_at_full_speed(keyboard_file):
+    """The keyboard-style demonstrator commands half the largest step on one axis at a time:
+    scaled by 2, its moves become full steps; waiting and the gripper stay as recorded."""
+    demos = read_demos(keyboard_file)
+    before = demos.actions.copy()
+    threshold = success_threshold("push")
+    assert motion_command(demos, threshold) == pytest.approx(0.5)
+    fast, factor = full_speed(demos, threshold)
+    assert factor == pytest.approx(2.0) and fast.attrs["motion_scaled_by"] == factor
+    np.testing.assert_array_equal(demos.actions, before)  # the input is not modified
+    np.testing.assert_allclose(fast.actions[..., :3], np.clip(2 * before[..., :3], -1, 1))
+    np.testing.assert_array_equal(fast.actions[..., 3], before[..., 3])
+    moving = np.abs(before[..., :3]).max(-1) >= 0.01
+    np.testing.assert_allclose(np.abs(fast.actions[..., :3]).max(-1)[moving], 1.0)
+    np.testing.assert_array_equal(fast.observations, demos.observations)
+    # a file that already commands the largest step is left as it is
+    full = replace(demos, actions=np.sign(before) * (np.abs(before) > 0.01))
+    same, factor = full_speed(full, threshold)
+    assert same is full and factor == 1.0
+
+
+def test_a_dgail_run_learns_from_the_scaled_actions(tmp_path, keyboard_file):
+    loop = LoopConfig(task="push", epochs=1, cycles_per_epoch=1, n_envs=2, workers=0,
+                      test_episodes=2, buffer_episodes=20)
+    config = DGAILConfig(loop=loop, updates_per_cycle=2, batch_size=64,
+                         demo_speed="scale").resolved()
+    demos = read_demos(keyboard_file)
+    trainer = DGAIL(config, RunDir.create(tmp_path / "run", to_dict(config)), demos)
+    fast, _ = full_speed(demos, success_threshold("push"))
+    np.testing.assert_array_equal(trainer.demo_buffer.data["action"], fast.actions)
+    trainer.train()  # one real epoch on them
+    assert (tmp_path / "run" / "metrics.csv").exists()
+
+
+def test_the_speed_default_is_chosen_from_the_file(tmp_path, keyboard_file, monkeypatch):
+    """Where a method's defaults scale slow demonstrations: the keyboard-style file is scaled
+    (and the line says by how much), the expert's is not."""
+    import dgail.methods as methods
+    from dgail.data.record import RecordConfig, record_demos
+    from dgail.methods import demo_quality_defaults
+
+    monkeypatch.setitem(methods.DEMO_QUALITY_DEFAULTS, "dgail", {"demo_speed": "scale"})
+    chosen = demo_quality_defaults("dgail", read_demos(keyboard_file))
+    assert [(k, v) for k, v, _ in chosen] == [("demo_speed", "scale")]
+    assert "scaled by 2.00" in chosen[0][2]
+    expert = record_demos(RecordConfig("push", 5, n_envs=5, workers=0), tmp_path / "expert.h5")
+    assert demo_quality_defaults("dgail", read_demos(expert)) == []

@@ -14,7 +14,9 @@ A person at a keyboard also moves slower than the arm can: a key press commands 
 the largest step (the keyboard-style demonstrator: half of it, one axis at a time), and a policy
 that imitates the actions moves as slowly, too slowly for far goals within the episode.
 `full_speed` scales the motion part of every demonstration action by one factor per file, so that
-the file's typical motion command becomes the largest the task allows.
+the file's typical motion command becomes the largest the task allows; `contract_time` keeps the
+demonstrated states and makes each two steps one, their motions added (two half steps along an
+axis become one full step to the same state), so every transition stays one the arm can make.
 
 Pure numpy on `Demos`; the inputs are never modified.
 """
@@ -29,7 +31,7 @@ from dgail.data.hdf5 import Demos
 
 DEMO_FAILURES = ("keep", "relabel")
 DEMO_IDLE = ("keep", "skip")
-DEMO_SPEED = ("keep", "full")
+DEMO_SPEED = ("keep", "scale", "contract")
 
 IDLE_ACTION = 0.01
 """A step is idle when every motion entry of its action (all but the gripper's) is below this
@@ -113,3 +115,21 @@ def full_speed(demos: Demos, threshold: float, max_action: float = 1.0) -> tuple
     actions[..., :-1] = np.clip(actions[..., :-1] * factor, -max_action, max_action)
     attrs = {**demos.attrs, "motion_scaled_by": factor}
     return dataclasses.replace(demos, actions=actions, attrs=attrs), factor
+
+
+def contract_time(demos: Demos, max_action: float = 1.0) -> Demos:
+    """`demos` with each two consecutive steps made one: every second state, the two actions'
+    motion entries added (clipped to +-max_action) and the second's gripper command, the reward
+    and success after the second; episodes of T / 2 steps (T even)."""
+    steps = demos.actions.shape[1]
+    if steps % 2:
+        raise ValueError(f"contract_time needs an even number of steps, not {steps}")
+    first, second = demos.actions[:, 0::2], demos.actions[:, 1::2]
+    actions = second.copy()
+    actions[..., :-1] = np.clip(first[..., :-1] + second[..., :-1], -max_action, max_action)
+    attrs = {**demos.attrs, "time_contracted": 2}
+    return dataclasses.replace(
+        demos, attrs=attrs, observations=demos.observations[:, ::2],
+        achieved_goals=demos.achieved_goals[:, ::2], desired_goals=demos.desired_goals[:, ::2],
+        eef_pos=demos.eef_pos[:, ::2], actions=actions, rewards=demos.rewards[:, 1::2],
+        is_success=demos.is_success[:, 1::2])
