@@ -76,22 +76,6 @@ class RecordProgress:
         self.progress.stop()
 
 
-def builtin_demos(console: Console, task: str, num_demos: int | None = None):
-    """The builtin expert's demonstrations for `task` (dgail.methods.default_demos), with a
-    progress bar while they are recorded on first use (dgail.resolve.builtin_demo_file: how
-    many)."""
-    from dgail.methods import default_demos
-    from dgail.resolve import builtin_demo_file
-
-    n, line = builtin_demo_file(task, num_demos)
-    console.print(line)
-    progress = RecordProgress(console, n)
-    try:
-        return default_demos(task, n, on_batch=progress)
-    finally:
-        progress.stop()
-
-
 def print_run_summary(console: Console, run, rows: list[dict]) -> None:
     """One line after a training command: where the run is and how it ended."""
     last = rows[-1] if rows else {}

@@ -56,7 +56,8 @@ def sweep(
     from dgail.data import load_demos
     from dgail.errors import DgailError
     from dgail.sweep import GRIDS, job_state, make_grid, run_sweep
-    from dgail_cli.progress import builtin_demos
+    from dgail.resolve import builtin_demos
+    from dgail_cli.progress import RecordProgress
     from dgail.methods import PRESETS, get_method
 
     if preset in GRIDS:  # the grids' first spelling
@@ -87,7 +88,8 @@ def sweep(
                 # absolute, so each run's config.json finds it from anywhere (--resume)
                 demo_paths[task] = str(demos.resolve() if demos.exists() else demos)
             else:
-                demo_paths[task] = str(builtin_demos(console, task))
+                demo_paths[task] = str(builtin_demos(
+                    task, None, console.print, lambda n: RecordProgress(console, n)))
 
     table = Table(title=f"sweep: {len(jobs)} jobs, {epochs} epochs each, in {out}")
     for col in ("job", "state"):

@@ -45,6 +45,21 @@ def builtin_demo_file(task: str, wanted: int | None) -> tuple[int, str]:
                f"(recorded on first use, then cached)")
 
 
+def builtin_demos(task: str, wanted: int | None, say: Callable[[str], None] = lambda line: None,
+                  on_record: Callable[[int], Callable] | None = None) -> Path:
+    """The builtin expert's demonstrations for `task` (dgail.methods.default_demos): the file
+    builtin_demo_file picks for `wanted` episodes, its line passed to `say`, recorded on first
+    use with `on_record(n)`'s on_batch(kept, tried, ok) callback if given (its `stop()`, if it
+    has one, called when the recording ends)."""
+    n, line = builtin_demo_file(task, wanted)
+    say(line)
+    on_batch = on_record(n) if on_record is not None else None
+    try:
+        return Path(default_demos(task, n, on_batch=on_batch))
+    finally:
+        getattr(on_batch, "stop", lambda: None)()
+
+
 def resolve_training(method: str = "dgail", demos: str | Path | None = None,
                      env: str | None = None, preset: str | None = None,
                      resume: str | Path | None = None,
@@ -94,13 +109,7 @@ def resolve_training(method: str = "dgail", demos: str | Path | None = None,
             wanted = preset_settings(preset, method).get("num_demos")
         if wanted is None:  # the method's own number, from a cached file of more if any
             wanted = num_demos = options["num_demos"] = default_num_demos(method)
-        n, line = builtin_demo_file(env or "push", wanted)
-        choose(line)
-        on_batch = on_record(n) if on_record is not None else None
-        try:
-            demos = default_demos(env or "push", n, on_batch=on_batch)
-        finally:
-            getattr(on_batch, "stop", lambda: None)()
+        demos = builtin_demos(env or "push", wanted, choose, on_record)
     task = env or (load_demos(demos, max_episodes=1).task if demos is not None else "push")
     if options.get("matmul_dtype") in (None, "auto") and "matmul_dtype" in spec.options:
         from dgail.offpolicy import best_matmul_dtype

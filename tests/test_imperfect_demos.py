@@ -11,7 +11,8 @@ import pytest
 from dgail.algos.dgail import DGAIL, DGAILConfig
 from dgail.configs import to_dict
 from dgail.data import read_demos
-from dgail.data.imperfect import full_speed, motion_command, moving_steps, relabel_failures
+from dgail.data.imperfect import (contract_time, full_speed, motion_command, moving_steps,
+                                  relabel_failures)
 from dgail.envs import RewardFn, success_threshold
 from dgail.errors import DgailError
 from dgail.loop import LoopConfig
@@ -240,3 +241,49 @@ def test_the_speed_default_is_chosen_from_the_file(tmp_path, keyboard_file, monk
     assert "scaled by 2.00" in chosen[0][2]
     expert = record_demos(RecordConfig("push", 5, n_envs=5, workers=0), tmp_path / "expert.h5")
     assert demo_quality_defaults("dgail", read_demos(expert)) == []
+
+
+def test_contracted_demonstrations_are_transitions_the_arm_makes(keyboard_file):
+    """Two steps made one: every second state, the motions added. Played open-loop from the
+    recorded start in the real env, the contracted actions take the gripper through the kept
+    states (to a few millimetres; the block, pushed, drifts more)."""
+    from dgail.envs import make_env
+
+    demos = read_demos(keyboard_file)
+    fast = contract_time(demos)
+    assert fast.actions.shape == (12, 25, 4) and fast.observations.shape[1] == 26
+    np.testing.assert_array_equal(fast.observations, demos.observations[:, ::2])
+    np.testing.assert_array_equal(fast.desired_goals, demos.desired_goals[:, ::2])
+    np.testing.assert_array_equal(fast.is_success[:, -1], demos.is_success[:, -1])
+    np.testing.assert_allclose(fast.actions[..., :3],
+                               np.clip(demos.actions[:, 0::2, :3] + demos.actions[:, 1::2, :3],
+                                       -1, 1))
+    assert np.abs(fast.actions[..., :3]).max() == 1.0  # two half steps: one full step
+    env = make_env("push")
+    errors = []
+    for ep in range(4):
+        obs, _ = env.reset(seed=int(demos.seeds[ep]))
+        np.testing.assert_allclose(obs["observation"], fast.observations[ep, 0], atol=1e-6)
+        for t in range(25):
+            obs, *_ = env.step(fast.actions[ep, t])
+            errors.append(np.abs(obs["observation"][:3] - fast.observations[ep, t + 1, :3]).max())
+    env.close()
+    assert np.median(errors) < 0.002 and np.quantile(errors, 0.9) < 0.005, np.quantile(errors, .9)
+    with pytest.raises(ValueError, match="even"):
+        contract_time(replace(demos, actions=demos.actions[:, :49]))
+
+
+def test_a_dgail_run_learns_from_contracted_moving_steps(tmp_path, keyboard_file):
+    loop = LoopConfig(task="push", epochs=1, cycles_per_epoch=1, n_envs=2, workers=0,
+                      test_episodes=2, buffer_episodes=20)
+    config = DGAILConfig(loop=loop, updates_per_cycle=2, batch_size=64, demo_speed="contract",
+                         demo_idle="skip").resolved()
+    demos = read_demos(keyboard_file)
+    trainer = DGAIL(config, RunDir.create(tmp_path / "run", to_dict(config)), demos)
+    fast = contract_time(demos)
+    assert trainer.demo_buffer.horizon == 25
+    np.testing.assert_array_equal(trainer.demo_buffer.data["action"], fast.actions)
+    keep = moving_steps(fast, success_threshold("push"))
+    draw = trainer.demo_buffer.draw(2000, np.random.default_rng(1))
+    assert keep[draw.ep, draw.t].all() and not keep.all()
+    trainer.train()
