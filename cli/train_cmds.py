@@ -80,6 +80,9 @@ def train(
                                      "as expert-like (0: eq. 12).", "--pu-prior"),
     reward_clip: Optional[float] = _opt("Clip the reward from D to [-c, c] (0: off).",
                                         "--reward-clip"),
+    disc_sees: Optional[str] = _opt(
+        "What D judges: 'state-action' (default, D(s|g, a) as eq. 12) or 'state' (D(s|g): "
+        "the action input held at zero, a state-only reward).", "--disc-sees"),
     disc_input_noise: Optional[float] = _opt(
         "Std of Gaussian noise on D's training inputs (normalised s|g and action; 0: off).",
         "--disc-input-noise"),
@@ -180,10 +183,11 @@ def train(
 TRAIN_PANELS = {
     "Start here": ("method", "demos", "env", "num_demos", "epochs", "seed", "preset",
                    "until_success", "resume", "run_dir", "out", "device"),
-    "Demonstrations": ("demo_failures", "demo_idle", "demo_speed", "demo_rotate", "demo_relabel", "demo_ratio",
-                       "val_demos"),
+    "Demonstrations": ("demo_failures", "demo_idle", "demo_speed", "demo_rotate", "demo_relabel",
+                       "demo_ratio", "val_demos"),
     "Method": ("zeta1", "zeta2", "zeta3", "bc_weight", "q_filter", "pretrain_steps", "noise",
-               "random_eps", "reward_form", "input_frame", "disc_lr", "disc_updates", "updates",
+               "random_eps", "reward_form", "disc_sees", "input_frame", "disc_lr", "disc_updates",
+               "updates",
                "batch_size", "polyak", "norm_clip", "target_updates", "im_rows",
                "actor_on_demos", "her_k", "n_steps"),
     "Training loop": ("n_envs", "cycles", "test_episodes", "snapshot_every", "buffer_episodes",

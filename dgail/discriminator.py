@@ -25,6 +25,9 @@ STD_BOUND = 30.0
 most sqrt(n - 1) from the mean, 30 for batches of up to 901 rows."""
 
 
+DISC_SEES = ("state-action", "state")
+
+
 @dataclass(frozen=True)
 class DiscriminatorConfig:
     lr: float = 2e-3
@@ -50,6 +53,10 @@ class DiscriminatorConfig:
     D clipped to [eps, 1 - eps], as `log(clip(D, eps, 1 - eps))` of float32 code of the paper's
     era: rows where D < eps (logit below log(eps / (1 - eps)), -18.4 for 1e-8) give no gradient.
     The same clip applies to the reward forms that take a log of D ('-log(1-d)', 'logit')."""
+    sees: str = "state-action"
+    """What D judges: 'state-action' = D(s|g, a) as eq. (12); 'state' = D(s|g), the action
+    input held at zero (a state-only reward: the critic, not D, rewards reaching the states the
+    demonstrations pass through, and the IM term gives the actor no gradient)."""
     input_noise: float = 0.0
     """Beyond the paper: std of Gaussian noise added to D's training inputs (the normalised s|g
     and the action, both halves, fresh each step; instance noise, Sønderby et al. 2017), so that
@@ -59,6 +66,8 @@ class DiscriminatorConfig:
     def __post_init__(self):
         if self.reward_form not in REWARD_FORMS:
             raise DgailError(f"reward form must be one of {REWARD_FORMS}, not {self.reward_form!r}")
+        if self.sees not in DISC_SEES:
+            raise DgailError(f"what D sees must be one of {DISC_SEES}, not {self.sees!r}")
         if not 0.0 <= self.pu_prior < 1.0:
             raise DgailError(f"the PU prior must be in [0, 1), not {self.pu_prior}")
         if not 0.0 <= self.log_eps < 0.5:
@@ -151,6 +160,11 @@ class Discriminator:
         self.opt = adam(self.net, config.lr, config.adam_betas)
 
     def logits(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return self._net(x, action)
+
+    def _net(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        if self.config.sees == "state":
+            action = torch.zeros_like(action)
         return self.net(x, action)
 
     def update(self, demo_x, demo_a, gen_x, gen_a, autocast=None,
@@ -165,13 +179,13 @@ class Discriminator:
             x, a = x + noise_x.to(x.device), a + noise_a.to(a.device)
             demo_x, demo_a = x[: len(demo_x)], a[: len(demo_x)]  # the R1 penalty's inputs
         with autocast if autocast is not None else torch.autocast("cpu", enabled=False):
-            logits = self.net(x, a)
+            logits = self._net(x, a)
         demo_logit, gen_logit = logits[: len(demo_x)], logits[len(demo_x):]
         loss = disc_loss(demo_logit, gen_logit, self.config.pu_prior)
         if self.config.grad_penalty > 0:
             x = demo_x.detach().requires_grad_(True)
             a = demo_a.detach().requires_grad_(True)
-            out = self.net(x, a).sum()
+            out = self._net(x, a).sum()
             gx, ga = torch.autograd.grad(out, (x, a), create_graph=True)
             loss = loss + self.config.grad_penalty * (gx.pow(2).sum(-1) + ga.pow(2).sum(-1)).mean()
         self.opt.zero_grad(set_to_none=True)
@@ -197,11 +211,11 @@ class Discriminator:
 
     @torch.no_grad()
     def reward(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        return reward_from_logit(self.net(x, action).float(), self.config.reward_form,
+        return reward_from_logit(self._net(x, action).float(), self.config.reward_form,
                                  self.config.reward_clip, self.config.log_eps)
 
     def neg_log_d(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """-log D(x, a) per row, differentiable w.r.t. the action (the IM loss of eq. 16); D's
         own weights get no gradient from it. With config.log_eps, D is clipped first."""
         with frozen(self.net):
-            return neg_log_d(self.net(x, action).float(), self.config.log_eps)
+            return neg_log_d(self._net(x, action).float(), self.config.log_eps)

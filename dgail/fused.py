@@ -248,6 +248,8 @@ class CompiledDGAIL:
     def __init__(self, trainer):
         cfg = trainer.config
         check_agent(trainer.agent)
+        if cfg.disc.sees != "state-action":
+            raise DgailError("--compile supports D(s|g, a) only: drop --compile or --disc-sees")
         if cfg.disc.input_noise > 0:
             raise DgailError("--compile does not support the discriminator's input noise: "
                              "drop --compile or --disc-input-noise")

@@ -91,6 +91,7 @@ DDPG_OPTIONS = {"polyak": "loop.ddpg.polyak", "matmul_dtype": "loop.ddpg.matmul_
 DISC_OPTIONS = {"reward_form": "disc.reward_form", "disc_lr": "disc.lr",
                 "grad_penalty": "disc.grad_penalty", "pu_prior": "disc.pu_prior",
                 "reward_clip": "disc.reward_clip", "disc_input_noise": "disc.input_noise",
+                "disc_sees": "disc.sees",
                 "log_eps": "disc.log_eps",
                 "disc_updates": "disc_updates",
                 "num_demos": "num_demos"}
@@ -221,7 +222,9 @@ IDLE_SHARE = 0.05
 SLOW_COMMAND = 0.75
 """Move demonstrations at the arm's full speed when their typical motion command
 (dgail.data.imperfect.motion_command) is at most this share of the largest (the keyboard-style
-demonstrator: 0.5; the builtin expert: 0.98; the expert with action noise 0.3: 0.96)."""
+demonstrator: 0.5; the builtin expert: 0.98; the expert with action noise 0.3: 0.96), where
+DEMO_QUALITY_DEFAULTS names a demo_speed. None does: on the keyboard-style demonstrations both
+transforms (scale, contract) made the cloned policy worse (docs/methods.md)."""
 FAILED_SHARE = 0.05
 """Relabel failed demonstrations when at least this share of the episodes failed (the
 keyboard-style demonstrator: 22 %; the builtin expert's recordings: 0.2 % of 1000, 0.4 % of
