@@ -191,3 +191,31 @@ def test_success_at_any_step_counts_a_goal_met_and_left(tmp_path):
     lost = stats["outcomes"]["lost_after_success"]
     assert lost >= 2 and stats["success_rate"] < 1
     assert stats["ever_success_rate"] == pytest.approx(stats["success_rate"] + lost / n)
+
+
+def test_a_state_only_discriminator_ignores_the_action(tmp_path, demo_file):
+    """--disc-sees state: D(s|g) judges the states alone; its reward is the same for any action,
+    and the IM term gives the actor no gradient (the critic carries D's reward)."""
+    from dgail.offpolicy import DDPGConfig
+
+    trainer = make_trainer(tmp_path, demo_file, disc=DiscriminatorConfig(sees="state"))
+    gen, demo = gen_and_demo(trainer, demo_file)
+    before = trainer.disc.logits(gen["x"], gen["action"]).detach()
+    metrics = trainer.disc.update(demo["x"], demo["action"], gen["x"], gen["action"])
+    after = trainer.disc.logits(gen["x"], gen["action"]).detach()
+    assert not torch.equal(before, after) and 0 <= float(metrics["disc/accuracy"]) <= 1
+    flipped = trainer.disc.logits(gen["x"], -gen["action"]).detach()
+    torch.testing.assert_close(after, flipped)
+    torch.testing.assert_close(trainer.disc.reward(gen["x"], gen["action"]),
+                               trainer.disc.reward(gen["x"], torch.zeros_like(gen["action"])))
+    pi = trainer.agent.actor(gen["x"]).detach().requires_grad_(True)
+    loss, _ = trainer._im_loss(trainer.agent, {**gen, "is_demo": torch.ones(len(pi))}, pi)
+    assert not loss.requires_grad  # -log D(s|g) does not depend on the actor's action
+    seeing = make_trainer(tmp_path, demo_file, name="sees-action")  # D(s|g, a): it does judge a
+    assert not torch.equal(seeing.disc.logits(gen["x"], gen["action"]),
+                           seeing.disc.logits(gen["x"], -gen["action"]))
+    with pytest.raises(DgailError, match="disc-sees"):
+        make_trainer(tmp_path, demo_file, name="compiled", ddpg=DDPGConfig(compile_updates=True),
+                     disc=DiscriminatorConfig(sees="state"))
+    with pytest.raises(DgailError, match="what D sees"):
+        DiscriminatorConfig(sees="action")
