@@ -186,8 +186,7 @@ TRAIN_PANELS = {
     "Demonstrations": ("demo_failures", "demo_idle", "demo_speed", "demo_rotate", "demo_relabel",
                        "demo_ratio", "val_demos"),
     "Method": ("zeta1", "zeta2", "zeta3", "bc_weight", "q_filter", "pretrain_steps", "noise",
-               "random_eps", "reward_form", "disc_sees", "input_frame", "disc_lr", "disc_updates",
-               "updates",
+               "random_eps", "reward_form", "input_frame", "disc_lr", "disc_updates", "updates",
                "batch_size", "polyak", "norm_clip", "target_updates", "im_rows",
                "actor_on_demos", "her_k", "n_steps"),
     "Training loop": ("n_envs", "cycles", "test_episodes", "snapshot_every", "buffer_episodes",
@@ -196,7 +195,8 @@ TRAIN_PANELS = {
                                                         "matmul_dtype"),
     "Paper readings (measured, used by no default or preset; docs/methods.md)": (
         "reward_action", "disc_gen_action", "minibatch_per", "log_eps", "grad_penalty",
-        "pu_prior", "reward_clip", "disc_input_noise", "gen_relabel", "action_loss_mean"),
+        "pu_prior", "reward_clip", "disc_input_noise", "disc_sees", "gen_relabel",
+        "action_loss_mean"),
 }
 """`dgail train --help` in panels: the dozen options most runs need first, the readings of the
 paper that were measured and not kept last."""
