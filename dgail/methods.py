@@ -267,6 +267,26 @@ def demo_quality_defaults(method: str, demos, preset: str | None = None
     return out
 
 
+def failed_demos_note(demos, failures: str) -> str | None:
+    """A line for a training that learns from `demos` as recorded (`failures` 'keep') although
+    at least FAILED_SHARE of them miss their goal at the last step (judged from the goals, so a
+    file without success metadata is judged the same way): what is done, and what else can be."""
+    from dgail.data.imperfect import goal_reached
+    from dgail.envs import success_threshold
+
+    if failures != "keep":
+        return None
+    n = demos.n_episodes
+    failed = int((~goal_reached(demos.achieved_goals[:, -1], demos.desired_goals[:, -1],
+                                success_threshold(demos.task))).sum())
+    if failed < FAILED_SHARE * n:
+        return None
+    every = "all" if failed == n else f"{failed} of"
+    return (f"{every} {n} demonstrations miss their goal at the last step and are learnt from "
+            f"as recorded (--demo-failures relabel gives each the goal it reached; `dgail demos "
+            f"filter --success-only` keeps the successes; docs/methods.md)")
+
+
 def _dgail_default():
     from dgail.algos.dgail import DGAILConfig
     return DGAILConfig(loop=_offpolicy_loop(), **DGAIL_TRAIN_DEFAULTS)

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 import dgail.methods as methods
-from dgail.methods import (DEMO_QUALITY_DEFAULTS, build_config, default_demos,
+from dgail.methods import (build_config, default_demos, failed_demos_note,
                            default_demos_path, default_num_demos, demo_quality_defaults,
                            early_stop, few_demo_defaults, few_demos_below, get_method,
                            preset_settings, resume_plan)
@@ -72,6 +72,7 @@ def resolve_training(method: str = "dgail", demos: str | Path | None = None,
     on first use: `on_record(n)` may return an on_batch(kept, tried, ok) callback for the
     recording's progress (its `stop()`, if it has one, is called when the recording ends)."""
     from dgail.data import count_episodes, load_demos
+    from dgail.data.hdf5 import SUCCESS_FROM_STEPS
     from dgail.device import resolve_device
 
     device, threads, epochs = options.get("device"), options.get("threads"), options.get("epochs")
@@ -125,12 +126,19 @@ def resolve_training(method: str = "dgail", demos: str | Path | None = None,
             choose(f"{n_demos} demonstrations (fewer than "
                            f"{few_demos_below(method, task)}): --{key.replace('_', '-')} "
                            f"{value} (docs/methods.md)")
-    if spec.needs_demos and demos is not None and method in DEMO_QUALITY_DEFAULTS:
+    if spec.needs_demos and demos is not None and preset is None \
+            and "demo_failures" in spec.options:
         data = load_demos(demos, task=task, max_episodes=n_demos)
+        if data.attrs.get("success_metadata") == SUCCESS_FROM_STEPS:
+            choose(f"{demos}: no success metadata: each episode's success is its last step's "
+                   f"is_success ({int(data.success.sum())} of {data.n_episodes} successful)")
         for key, value, why in demo_quality_defaults(method, data, preset):
             if options.get(key) is None:
                 options[key] = value
                 choose(f"{why} (docs/methods.md)")
+        note = failed_demos_note(data, options.get("demo_failures") or "keep")
+        if note:
+            choose(note)
     config = build_config(method, task, options, demos=str(demos) if demos else None,
                           preset=preset, n_demos=n_demos)
     return TrainingPlan(method, config, Path(demos) if demos else None, None, choices)

@@ -287,3 +287,54 @@ def test_a_dgail_run_learns_from_contracted_moving_steps(tmp_path, keyboard_file
     draw = trainer.demo_buffer.draw(2000, np.random.default_rng(1))
     assert keep[draw.ep, draw.t].all() and not keep.all()
     trainer.train()
+
+
+def test_failed_demonstrations_learnt_from_as_recorded_are_said(tmp_path, keyboard_file):
+    """A file with failures (or all failures, or no success metadata: judged from the goals)
+    says what is done with them; relabelling them, it need not."""
+    import h5py
+
+    from dgail.resolve import resolve_training
+
+    demos = read_demos(keyboard_file)
+    failed = int((demos.success == 0).sum())
+    assert failed >= 1
+    for method in ("dgail", "bc", "ddpgfd"):
+        plan = resolve_training(method, keyboard_file, epochs=1, seed=0)
+        assert any(f"{failed} of 12 demonstrations miss their goal" in line and
+                   "learnt from as recorded" in line for line in plan.choices), plan.choices
+    plan = resolve_training("dgail", keyboard_file, epochs=1, seed=0, demo_failures="relabel")
+    assert not any("miss their goal" in line for line in plan.choices)
+    # every episode a failure, and no success metadata in the file
+    path = tmp_path / "all-failed.h5"
+    path.write_bytes(keyboard_file.read_bytes())
+    with h5py.File(path, "r+") as f:
+        for name in f["data"]:
+            f[f"data/{name}/desired_goals"][...] = f[f"data/{name}/desired_goals"][...] + 0.3
+            f[f"data/{name}/is_success"][...] = 0.0
+            f[f"data/{name}"].attrs.pop("success", None)
+        f.attrs.pop("success_rate", None)
+    plan = resolve_training("dgail", path, epochs=1, seed=0)
+    assert any("all 12 demonstrations miss their goal" in line for line in plan.choices)
+    assert any("no success metadata" in line and "(0 of 12 successful)" in line
+               for line in plan.choices), plan.choices
+    assert read_demos(keyboard_file).desired_goals.tolist() == demos.desired_goals.tolist()
+
+
+def test_success_metadata_missing_is_taken_from_the_steps_and_validate_says_so(tmp_path,
+                                                                              keyboard_file):
+    import h5py
+
+    from dgail.data.hdf5 import validate_demos
+
+    path = tmp_path / "bare.h5"
+    path.write_bytes(keyboard_file.read_bytes())
+    with h5py.File(path, "r+") as f:
+        f.attrs.pop("success_rate")
+        f["data/demo_3"].attrs.pop("success")
+    demos, bare = read_demos(keyboard_file), read_demos(path)
+    np.testing.assert_array_equal(bare.success, demos.success)
+    assert bare.success_rate == pytest.approx(demos.success_rate)
+    assert bare.attrs["success_metadata"] == "is_success" and "success_metadata" not in demos.attrs
+    assert any("no success metadata" in p for p in validate_demos(path))
+    assert validate_demos(keyboard_file) == []

@@ -37,8 +37,11 @@ STEP_DATASETS = {
     "is_success": ("is_success", False, None),
     "eef_pos": (None, True, "eef"),
 }
-REQUIRED_FILE_ATTRS = ("format_version", "task", "env_id", "episodes", "steps", "success_rate")
-REQUIRED_EPISODE_ATTRS = ("seed", "success", "first_success_step")
+REQUIRED_FILE_ATTRS = ("format_version", "task", "env_id", "episodes", "steps")
+REQUIRED_EPISODE_ATTRS = ("seed",)
+SUCCESS_FROM_STEPS = "is_success"
+"""The value of a read file's attrs["success_metadata"] when it held no success metadata (the
+file's success_rate or an episode's success): success is then the last step's is_success."""
 
 
 def _first_success(is_success: np.ndarray) -> int:
@@ -261,8 +264,13 @@ def read_demos(path: str | Path, task: str | None = None,
                 if key not in ep_attrs:
                     raise DgailError(f"{path}: missing attribute '{key}' of 'data/{name}'")
             seeds.append(int(ep_attrs["seed"]))
-            success.append(int(ep_attrs["success"]))
+            success.append(int(ep_attrs["success"]) if "success" in ep_attrs else None)
     stacked = {k: np.stack(v) for k, v in arrays.items()}
+    if "success_rate" not in attrs or None in success:  # judged from the steps themselves
+        last = (stacked["is_success"][:, -1] > 0.5).astype(np.int64)
+        success = [last[i] if s is None else s for i, s in enumerate(success)]
+        attrs = {**attrs, "success_metadata": SUCCESS_FROM_STEPS}
+        attrs.setdefault("success_rate", float(np.mean(success)))
     return Demos(path=path, attrs=attrs, seeds=np.asarray(seeds, np.int64),
                  success=np.asarray(success, np.int64), **stacked)
 
@@ -308,6 +316,9 @@ def validate_demos(path: str | Path) -> list[str]:
     except DgailError as exc:
         return [str(exc)]
     problems = []
+    if demos.attrs.get("success_metadata") == SUCCESS_FROM_STEPS:
+        problems.append(f"{path}: no success metadata (the file's 'success_rate' or an episode's "
+                        f"'success' attribute): reading takes it from the last step's is_success")
     final = (demos.is_success[:, -1] > 0.5).astype(np.int64)
     if not np.array_equal(final, demos.success):
         bad = int(np.flatnonzero(final != demos.success)[0])
