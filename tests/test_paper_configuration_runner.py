@@ -63,3 +63,20 @@ def test_the_epoch_the_ewma_stays_above_95_from():
     assert runner.first_sustained([0.5, 0.96, 0.94, 0.95, 0.97]) == 4
     assert runner.first_sustained([0.96, 0.97]) == 1
     assert runner.first_sustained([0.96, 0.9]) is None
+
+
+def test_the_table_says_never_for_a_finished_run_below_95(tmp_path):
+    runs = runner.runs()
+    seed2 = runs[0]
+    run = tmp_path / "runs" / seed2.name
+    (run / "eval").mkdir(parents=True)
+    ewma = [0.5 + 0.004 * i for i in range(100)]
+    ewma[41] = 0.946
+    ewma = [min(e, 0.94) if i != 41 else e for i, e in enumerate(ewma)]
+    rows = ["epoch,eval/success_ewma"] + [f"{i},{e}" for i, e in enumerate(ewma)]
+    (run / "metrics.csv").write_text("\n".join(rows) + "\n")
+    (run / "eval" / "heldout-last-n500-s0.json").write_text(json.dumps({"success_rate": 0.958}))
+    row = runner.table_rows(tmp_path, "1-seeds")[0]
+    assert "100 / 100" in row and "never (highest 0.946, epoch 42)" in row and "95.8 %" in row
+    (run / "metrics.csv").write_text("\n".join(rows[:51]) + "\n")  # half way: not yet
+    assert "not yet" in runner.table_rows(tmp_path, "1-seeds")[0]

@@ -305,8 +305,12 @@ def table_rows(root: Path, group: str) -> list[str]:
                 held.append(f"{100 * json.loads(f.read_text())['success_rate']:.1f} % "
                             f"(task seed {seed})")
         start = first_sustained(ewma)
+        if start is None:  # a finished run that never got there: how close it came
+            best = max(range(len(ewma)), key=lambda e: ewma[e])
+            start = (f"never (highest {ewma[best]:.3f}, epoch {best + 1})" if len(ewma) >= r.epochs
+                     else "not yet")
         rows.append(f"| {r.name} | {len(ewma)} / {r.epochs} | {ewma[-1]:.3f} | "
-                    f"{start if start else 'not yet'} | {', '.join(held) or 'not yet'} |")
+                    f"{start} | {', '.join(held) or 'not yet'} |")
     return rows
 
 
