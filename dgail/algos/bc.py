@@ -42,8 +42,10 @@ class BCConfig:
     """'relabel': each demonstration that misses its goal gets the goal it reached
     (dgail.data.imperfect); 'keep' = as recorded."""
     demo_idle: str = "keep"
-    demo_speed: str = "keep"
     """'skip': no idle step taken before a demonstration reaches its goal is sampled."""
+    demo_speed: str = "keep"
+    """'scale' or 'contract': demonstrations made faster than recorded (dgail.data.imperfect:
+    full_speed, contract_time); 'keep' = as recorded."""
     num_demos: int | None = None
     """Use only the first N demonstration episodes (None: all)."""
     demos: str | None = None

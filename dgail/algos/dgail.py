@@ -116,10 +116,12 @@ class DGAILConfig:
     achieved goal as the goal (dgail.data.imperfect: it shows how to reach that one); 'keep' =
     as recorded."""
     demo_idle: str = "keep"
-    demo_speed: str = "keep"
     """Beyond the paper: 'skip' leaves the idle steps a demonstration takes before reaching its
     goal (no motion commanded, the gripper unchanged) out of every demonstration batch; 'keep'
     = every step."""
+    demo_speed: str = "keep"
+    """Beyond the paper: 'scale' or 'contract': demonstrations made faster than recorded
+    (dgail.data.imperfect: full_speed, contract_time); 'keep' = as recorded."""
     num_demos: int | None = None
     """Use only the first N demonstration episodes (None: all)."""
     demos: str | None = None
