@@ -236,7 +236,7 @@ def demo_quality_defaults(method: str, demos, preset: str | None = None
     """(option, value, why) that `dgail train` adds for `method` learning from `demos` (the
     episodes it will learn from), judged from the demonstrations themselves: their goals and
     achieved goals (the success metadata is not needed) and their actions."""
-    from dgail.data.imperfect import goal_reached, motion_command, moving_steps
+    from dgail.data.imperfect import failed_episodes, motion_command, moving_steps
     from dgail.envs import success_threshold
 
     wanted = DEMO_QUALITY_DEFAULTS.get(method, {})
@@ -244,8 +244,7 @@ def demo_quality_defaults(method: str, demos, preset: str | None = None
         return []
     threshold = success_threshold(demos.task)
     out = []
-    failed = int((~goal_reached(demos.achieved_goals[:, -1], demos.desired_goals[:, -1],
-                                threshold)).sum())
+    failed = int(failed_episodes(demos, threshold).sum())
     n = demos.n_episodes
     if "demo_failures" in wanted and failed >= FAILED_SHARE * n:
         every = "all" if failed == n else f"{failed} of"
@@ -271,14 +270,13 @@ def failed_demos_note(demos, failures: str) -> str | None:
     """A line for a training that learns from `demos` as recorded (`failures` 'keep') although
     at least FAILED_SHARE of them miss their goal at the last step (judged from the goals, so a
     file without success metadata is judged the same way): what is done, and what else can be."""
-    from dgail.data.imperfect import goal_reached
+    from dgail.data.imperfect import failed_episodes
     from dgail.envs import success_threshold
 
     if failures != "keep":
         return None
     n = demos.n_episodes
-    failed = int((~goal_reached(demos.achieved_goals[:, -1], demos.desired_goals[:, -1],
-                                success_threshold(demos.task))).sum())
+    failed = int(failed_episodes(demos, success_threshold(demos.task)).sum())
     if failed < FAILED_SHARE * n:
         return None
     every = "all" if failed == n else f"{failed} of"

@@ -55,12 +55,25 @@ def goal_reached(achieved: np.ndarray, desired: np.ndarray, threshold: float) ->
     return np.linalg.norm(achieved - desired, axis=-1) < threshold
 
 
+def failed_episodes(demos: Demos, threshold: float) -> np.ndarray:
+    """(N,) bool: the episodes whose achieved goal is farther than `threshold` from the goal at
+    the last step (judged from the goals, whatever the file's success metadata says)."""
+    return ~goal_reached(demos.achieved_goals[:, -1], demos.desired_goals[:, -1], threshold)
+
+
+def goal_done(demos: Demos, threshold: float) -> np.ndarray:
+    """(N, T) bool: the episode's goal has been reached in state t or before (step t is taken
+    after it)."""
+    reached = goal_reached(demos.achieved_goals[:, :-1], demos.desired_goals[:, :-1], threshold)
+    return np.maximum.accumulate(reached, axis=1)
+
+
 def relabel_failures(demos: Demos, threshold: float) -> tuple[Demos, int]:
     """`demos` with each episode that fails at its last step (the achieved goal farther than
     `threshold` from the desired one, judged from the goals themselves, whatever the file's
     metadata says) given its final achieved goal as the desired goal at every step, and its
     per-step and final success recomputed; and how many episodes were relabelled."""
-    failed = ~goal_reached(demos.achieved_goals[:, -1], demos.desired_goals[:, -1], threshold)
+    failed = failed_episodes(demos, threshold)
     if not failed.any():
         return demos, 0
     desired = demos.desired_goals.copy()
@@ -86,10 +99,7 @@ def moving_steps(demos: Demos, threshold: float) -> np.ndarray:
     gripper = np.sign(actions[..., -1])
     same_grip = np.ones_like(still)
     same_grip[:, 1:] = gripper[:, 1:] == gripper[:, :-1]
-    # reached[t]: the goal is reached in state t (before step t is taken)
-    reached = goal_reached(demos.achieved_goals[:, :-1], demos.desired_goals[:, :-1], threshold)
-    done = np.maximum.accumulate(reached, axis=1)
-    return ~(still & same_grip & ~done)
+    return ~(still & same_grip & ~goal_done(demos, threshold))
 
 
 def motion_command(demos: Demos, threshold: float) -> float:
@@ -97,9 +107,7 @@ def motion_command(demos: Demos, threshold: float) -> float:
     their episode's goal is first reached, of the largest motion entry's magnitude (0.0 when no
     step moves)."""
     motion = np.abs(demos.actions[..., :-1]).max(axis=-1)
-    reached = goal_reached(demos.achieved_goals[:, :-1], demos.desired_goals[:, :-1], threshold)
-    before = ~np.maximum.accumulate(reached, axis=1)
-    moving = motion[before & (motion >= IDLE_ACTION)]
+    moving = motion[~goal_done(demos, threshold) & (motion >= IDLE_ACTION)]
     return float(np.median(moving)) if moving.size else 0.0
 
 
