@@ -338,3 +338,8 @@ def test_success_metadata_missing_is_taken_from_the_steps_and_validate_says_so(t
     assert bare.attrs["success_metadata"] == "is_success" and "success_metadata" not in demos.attrs
     assert any("no success metadata" in p for p in validate_demos(path))
     assert validate_demos(keyboard_file) == []
+    only_first = tmp_path / "no-first-success-step.h5"  # the one attribute missing: still said
+    only_first.write_bytes(keyboard_file.read_bytes())
+    with h5py.File(only_first, "r+") as f:
+        f["data/demo_0"].attrs.pop("first_success_step")
+    assert any("first_success_step" in p for p in validate_demos(only_first))

@@ -41,7 +41,8 @@ REQUIRED_FILE_ATTRS = ("format_version", "task", "env_id", "episodes", "steps")
 REQUIRED_EPISODE_ATTRS = ("seed",)
 SUCCESS_FROM_STEPS = "is_success"
 """The value of a read file's attrs["success_metadata"] when it held no success metadata (the
-file's success_rate or an episode's success): success is then the last step's is_success."""
+file's success_rate, or an episode's success or first_success_step): success is then the last
+step's is_success."""
 
 
 def _first_success(is_success: np.ndarray) -> int:
@@ -238,6 +239,7 @@ def read_demos(path: str | Path, task: str | None = None,
         names = names[:max_episodes]
         arrays: dict[str, list] = {name: [] for name in STEP_DATASETS}
         seeds, success = [], []
+        bare = False  # an episode without first_success_step
         horizon = None
         for name in names:
             group = f["data"][name]
@@ -265,8 +267,9 @@ def read_demos(path: str | Path, task: str | None = None,
                     raise DgailError(f"{path}: missing attribute '{key}' of 'data/{name}'")
             seeds.append(int(ep_attrs["seed"]))
             success.append(int(ep_attrs["success"]) if "success" in ep_attrs else None)
+            bare = bare or "first_success_step" not in ep_attrs
     stacked = {k: np.stack(v) for k, v in arrays.items()}
-    if "success_rate" not in attrs or None in success:  # judged from the steps themselves
+    if bare or "success_rate" not in attrs or None in success:  # judged from the steps themselves
         last = (stacked["is_success"][:, -1] > 0.5).astype(np.int64)
         success = [last[i] if s is None else s for i, s in enumerate(success)]
         attrs = {**attrs, "success_metadata": SUCCESS_FROM_STEPS}
@@ -317,8 +320,9 @@ def validate_demos(path: str | Path) -> list[str]:
         return [str(exc)]
     problems = []
     if demos.attrs.get("success_metadata") == SUCCESS_FROM_STEPS:
-        problems.append(f"{path}: no success metadata (the file's 'success_rate' or an episode's "
-                        f"'success' attribute): reading takes it from the last step's is_success")
+        problems.append(f"{path}: no success metadata (the file's 'success_rate', or an "
+                        f"episode's 'success' or 'first_success_step' attribute): reading takes "
+                        f"it from the last step's is_success")
     final = (demos.is_success[:, -1] > 0.5).astype(np.int64)
     if not np.array_equal(final, demos.success):
         bad = int(np.flatnonzero(final != demos.success)[0])
