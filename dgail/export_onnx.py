@@ -172,7 +172,7 @@ def _keep_every_input(onnx, model, spec) -> None:
     model.graph.input.extend(wanted)
 
 
-def onnx_session(path: str | Path, threads: int = 1):
+def onnx_runtime(path: str | Path, threads: int = 1):
     """An onnxruntime InferenceSession for the graph at `path`, on the CPU, with `threads`
     intra-op threads."""
     _, ort = require_onnx()
@@ -182,10 +182,10 @@ def onnx_session(path: str | Path, threads: int = 1):
     return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
 
 
-def onnx_actions(session, observation, achieved_goal, desired_goal) -> np.ndarray:
+def onnx_actions(runtime, observation, achieved_goal, desired_goal) -> np.ndarray:
     feed = {"observation": observation, "achieved_goal": achieved_goal,
             "desired_goal": desired_goal}
-    return session.run([OUTPUT], {k: np.asarray(v, np.float32) for k, v in feed.items()})[0]
+    return runtime.run([OUTPUT], {k: np.asarray(v, np.float32) for k, v in feed.items()})[0]
 
 
 CHECK_TOLERANCE = 1e-4
@@ -210,7 +210,7 @@ def check_against_torch(path: Path, policy, episodes: int = 4, steps: int = 10) 
     finally:
         env.close()
     batch = {k: np.stack([r[k] for r in rows]).astype(np.float32) for k in INPUTS}
-    got = onnx_actions(onnx_session(path), batch["observation"], batch["achieved_goal"],
+    got = onnx_actions(onnx_runtime(path), batch["observation"], batch["achieved_goal"],
                        batch["desired_goal"])
     want = policy.act(batch["observation"], batch["desired_goal"])
     worst = float(np.max(np.abs(got - want)))

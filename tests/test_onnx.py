@@ -16,7 +16,7 @@ ort = pytest.importorskip("onnxruntime")
 
 from dgail.checkpoints import PolicyCheckpoint, resolve_policy_path, save_checkpoint  # noqa: E402
 from dgail.envs import make_env, task_seeds  # noqa: E402
-from dgail.export_onnx import INPUTS, onnx_actions, onnx_session  # noqa: E402
+from dgail.export_onnx import INPUTS, onnx_actions, onnx_runtime  # noqa: E402
 
 from helpers import ROOT, digest, invoke  # noqa: E402
 
@@ -61,15 +61,15 @@ def observations():
 
 
 def assert_same_actions(path, policy, observations):
-    session = onnx_session(path)
-    got = onnx_actions(session, *(observations[k] for k in INPUTS))
+    runtime = onnx_runtime(path)
+    got = onnx_actions(runtime, *(observations[k] for k in INPUTS))
     assert got.shape == (1000, 4) and got.dtype == np.float32
     torch_actions = policy.act(observations["observation"], observations["desired_goal"])
     numpy_actions = policy.numpy_policy()(observations["observation"],
                                           observations["desired_goal"])
     np.testing.assert_allclose(got, torch_actions, atol=TOLERANCE, rtol=0)
     np.testing.assert_allclose(got, numpy_actions, atol=TOLERANCE, rtol=0)
-    one = onnx_actions(session, *(observations[k][:1] for k in INPUTS))  # any batch size
+    one = onnx_actions(runtime, *(observations[k][:1] for k in INPUTS))  # any batch size
     np.testing.assert_allclose(one, got[:1], atol=1e-6, rtol=0)
     assert np.abs(got).max() <= policy.spec.max_action
     return got
@@ -91,9 +91,9 @@ def test_the_graph_takes_the_envs_observation_dict_and_records_its_source(push_o
     assert meta["method"] == "dgail" and meta["dgail_version"] == "0.1.0"
     assert meta["source_checkpoint"] == str(source) and meta["source_sha256"] == digest(source)
     assert meta["input_frame"] == "absolute" and meta["heldout_success_rate"] == "0.988"
-    session = ort.InferenceSession(str(push_onnx), providers=["CPUExecutionProvider"])
-    assert [i.name for i in session.get_inputs()] == list(INPUTS)
-    assert session.get_modelmeta().custom_metadata_map["env_id"] == "FetchPush-v4"
+    runtime = ort.InferenceSession(str(push_onnx), providers=["CPUExecutionProvider"])
+    assert [i.name for i in runtime.get_inputs()] == list(INPUTS)
+    assert runtime.get_modelmeta().custom_metadata_map["env_id"] == "FetchPush-v4"
 
 
 def test_its_actions_are_the_torch_and_numpy_policys(push_onnx, observations):
@@ -136,7 +136,7 @@ def test_a_real_run_exports_both_files_and_its_relative_frame(relative_run, expo
     policy = PolicyCheckpoint(policy_file)
     assert policy.inputs.frame == "relative"
     assert_same_actions(graph, policy, observations)
-    meta = onnx_session(graph).get_modelmeta().custom_metadata_map
+    meta = onnx_runtime(graph).get_modelmeta().custom_metadata_map
     assert meta["input_frame"] == "relative" and meta["source"] == str(relative_run)
     assert meta["source_checkpoint"] == str(relative_run / "checkpoints" / "best.safetensors")
 

@@ -28,14 +28,14 @@ def load(path: str) -> tuple[ort.InferenceSession, dict[str, str]]:
     and its metadata."""
     options = ort.SessionOptions()
     options.intra_op_num_threads = 1
-    session = ort.InferenceSession(path, options, providers=["CPUExecutionProvider"])
-    return session, session.get_modelmeta().custom_metadata_map
+    runtime = ort.InferenceSession(path, options, providers=["CPUExecutionProvider"])
+    return runtime, runtime.get_modelmeta().custom_metadata_map
 
 
 def run(path: str, episodes: int = 20, first_seed: int = HELDOUT_FIRST_SEED,
         env_id: str | None = None) -> list[bool]:
     """Per episode: is the goal met at its last step?"""
-    session, meta = load(path)
+    runtime, meta = load(path)
     gym.register_envs(gymnasium_robotics)
     env = gym.make(env_id or meta["env_id"])
     successes = []
@@ -46,7 +46,7 @@ def run(path: str, episodes: int = 20, first_seed: int = HELDOUT_FIRST_SEED,
             info = {}
             while not (terminated or truncated):
                 feed = {k: np.asarray(obs[k], np.float32)[None] for k in INPUTS}
-                action = session.run(["action"], feed)[0][0]
+                action = runtime.run(["action"], feed)[0][0]
                 obs, _, terminated, truncated, info = env.step(action)
             successes.append(bool(info["is_success"] > 0.5))
     finally:
