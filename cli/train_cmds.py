@@ -176,7 +176,8 @@ def train(
     cycles_per_epoch, task = config.loop.cycles_per_epoch, config.loop.task
     with epoch_progress(console, cycles_per_epoch, f"{method} {task}") as callbacks:
         run, rows = train_method(method, config, demos, out=out, run_dir=run_dir, resume=resume,
-                                 callbacks=callbacks, command=invoked_command(ctx))
+                                 callbacks=callbacks, command=invoked_command(ctx),
+                                 demo_data=plan.demo_data)
     print_run_summary(console, run, rows)
 
 

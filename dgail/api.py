@@ -54,7 +54,8 @@ def train(method: str = "dgail", demos: str | Path | None = None, env: str | Non
     plan = resolve_training(method, demos, env, preset, resume, say=say or (lambda line: None),
                             seed=seed, **options)
     run, rows = train_method(plan.method, plan.config, plan.demos, out=out, run_dir=run_dir,
-                             resume=resume, callbacks=callbacks, command="dgail.train()")
+                             resume=resume, callbacks=callbacks, command="dgail.train()",
+                             demo_data=plan.demo_data)
     return TrainResult(run.path, rows, plan.choices)
 
 

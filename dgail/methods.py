@@ -480,14 +480,16 @@ def resume_plan(resume: str | Path, epochs: int | None = None):
 
 def train(method: str, config, demos: str | Path | None = None, out: str | Path = "runs",
           run_dir: str | Path | None = None, resume: str | Path | None = None,
-          callbacks: Callbacks = Callbacks(), command: str | None = None):
-    """Train `method` (demonstrations from an .h5 file or LeRobot directory where it needs them);
-    returns (run, metrics rows)."""
+          callbacks: Callbacks = Callbacks(), command: str | None = None, demo_data=None):
+    """Train `method` (demonstrations from an .h5 file or LeRobot directory where it needs them;
+    `demo_data`: those episodes already read, TrainingPlan.demo_data); returns (run, metrics
+    rows)."""
     from dgail.data import load_demos
 
     spec = get_method(method)
-    demo_data = None
-    if spec.needs_demos:
+    if not spec.needs_demos:
+        demo_data = None
+    elif demo_data is None or resume is not None:
         if demos is None:
             raise DgailError(f"--method {method} learns from demonstrations: give --demos")
         # the first num_demos episodes only (a file holding fewer is refused by demo_replay);

@@ -31,6 +31,9 @@ class TrainingPlan:
     choices: list[str] = field(default_factory=list)
     """One line per choice made for the user (a default that depends on the inputs), each
     naming the option that changes it."""
+    demo_data: Any = None
+    """The demonstrations as read for the checks of their quality (the episodes the run learns
+    from), for `dgail.methods.train` to use instead of reading the file again; None: not read."""
 
 
 def builtin_demo_file(task: str, wanted: int | None) -> tuple[int, str]:
@@ -118,7 +121,7 @@ def resolve_training(method: str = "dgail", demos: str | Path | None = None,
         options["matmul_dtype"] = best_matmul_dtype()
     elif options.get("matmul_dtype") == "auto":
         options["matmul_dtype"] = None
-    n_demos = None
+    n_demos, data = None, None
     if spec.needs_demos and demos is not None:  # how many episodes it will learn from
         n_demos = num_demos or count_episodes(demos)
     for key, value in few_demo_defaults(method, task, n_demos, preset).items():
@@ -141,4 +144,4 @@ def resolve_training(method: str = "dgail", demos: str | Path | None = None,
             choose(note)
     config = build_config(method, task, options, demos=str(demos) if demos else None,
                           preset=preset, n_demos=n_demos)
-    return TrainingPlan(method, config, Path(demos) if demos else None, None, choices)
+    return TrainingPlan(method, config, Path(demos) if demos else None, None, choices, data)

@@ -45,3 +45,28 @@ def test_api_and_cli_write_the_same_config(tmp_path, cli):
     assert config_of(tmp_path / "api") == config_of(tmp_path / "cli")
     stats = dgail.evaluate(result.run_dir, episodes=2, checkpoint="last", workers=0)
     assert stats["episodes"] == 2 and 0.0 <= stats["success_rate"] <= 1.0
+
+
+def test_a_training_reads_its_demonstrations_once_and_learns_the_same(tmp_path, monkeypatch):
+    import dgail.data
+    from dgail.methods import train as train_method
+    from dgail.resolve import resolve_training
+
+    demos = dgail.record("push", n=4, out=tmp_path / "demos.h5", n_envs=4, workers=0)
+    read, real = [], dgail.data.load_demos
+
+    def counted(*args, **kwargs):
+        if kwargs.get("max_episodes") != 1:  # 1: the header read that finds the task
+            read.append(kwargs.get("max_episodes"))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(dgail.data, "load_demos", counted)
+    once = dgail.train(demos=demos, run_dir=tmp_path / "once", num_demos=3, say=None, **TINY)
+    assert read == [3]  # the quality checks' read, handed on to the trainer
+    plan = resolve_training("dgail", demos, seed=0, num_demos=3, **TINY)
+    read.clear()
+    _, rows = train_method(plan.method, plan.config, plan.demos, run_dir=tmp_path / "twice")
+    assert read == [3]  # without the plan's episodes the trainer reads them itself
+    drop = ("time/wall_s",)
+    assert [{k: v for k, v in r.items() if k not in drop} for r in once.metrics] == \
+           [{k: v for k, v in r.items() if k not in drop} for r in rows]
