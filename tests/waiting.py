@@ -24,8 +24,9 @@ def wait_for(condition, proc, what, timeout=600, log=None):
 
 
 def start_logged(cmd, log):
-    """Start `cmd` in a session of its own (os.killpg reaches its workers too), its stdout
-    discarded and its stderr written to the file `log` (for wait_for's failure message)."""
+    """Start `cmd` as the leader of its own process group (os.killpg reaches its workers too),
+    its stdout discarded and its stderr written to the file `log` (for wait_for's failure
+    message)."""
     with open(log, "w") as err:
         return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err,
                                 start_new_session=True)
