@@ -111,6 +111,9 @@ def train(
         "(default) as recorded.", "--demo-speed"),
     gen_relabel: Optional[float] = _opt("dgail: the same 'future' relabelling of the generator's "
                                         "transitions for D and the critic (0).", "--gen-relabel"),
+    success_reward: Optional[float] = _opt(
+        "dgail: weight of a success bonus, a classifier of the demos' next states by their "
+        "recorded per-step success, added to D's reward (0: off).", "--success-reward"),
     demo_ratio: Optional[float] = _opt("Demo samples per exploration sample (1).", "--demo-ratio"),
     bc_weight: Optional[float] = _opt("Weight of a BC loss on demo rows (dgail 1000, ddpgfd 0).",
                                       "--bc-weight"),
@@ -186,7 +189,8 @@ TRAIN_PANELS = {
                    "until_success", "resume", "run_dir", "out", "device"),
     "Demonstrations": ("demo_failures", "demo_idle", "demo_speed", "demo_rotate", "demo_relabel",
                        "demo_ratio", "val_demos"),
-    "Method": ("zeta1", "zeta2", "zeta3", "bc_weight", "q_filter", "pretrain_steps", "noise",
+    "Method": ("zeta1", "zeta2", "zeta3", "bc_weight", "q_filter", "pretrain_steps",
+               "success_reward", "noise",
                "random_eps", "reward_form", "input_frame", "disc_lr", "disc_updates", "updates",
                "batch_size", "polyak", "norm_clip", "target_updates", "im_rows",
                "actor_on_demos", "her_k", "n_steps"),

@@ -211,6 +211,8 @@ class Trainer:
                                                                steps=steps)
         if demos is not recorded:  # the success rate as recorded, for the metrics
             self.demo_success_rate = float(recorded.success[:len(self.demo_buffer)].mean())
+        # the recorded success after each step, as the buffer holds the episodes (dgail.success)
+        self.demo_is_success = np.asarray(demos.is_success[:len(self.demo_buffer)], np.float32)
         if idle == "skip":  # learn from the steps that move (and all from the goal's reaching)
             keep = moving_steps(demos, success_threshold(self.loop.task))
             self.demo_buffer.keep_rows(keep[:len(self.demo_buffer)])

@@ -107,6 +107,7 @@ DGAIL_OPTIONS = {
     "target_updates": "target_updates", "pretrain_steps": "pretrain_steps",
     "demo_relabel": "demo_relabel", "gen_relabel": "gen_relabel", "demo_rotate": "demo_rotate",
     "demo_failures": "demo_failures", "demo_idle": "demo_idle", "demo_speed": "demo_speed",
+    "success_reward": "success_reward",
 }
 DDPG_GAIL_OPTIONS = {k: v for k, v in DGAIL_OPTIONS.items()
                      if k not in ("zeta2", "zeta3", "actor_on_demos", "action_loss_mean",

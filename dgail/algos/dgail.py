@@ -27,6 +27,7 @@ from dgail.data import Demos
 from dgail.discriminator import Discriminator, DiscriminatorConfig
 from dgail.errors import DgailError
 from dgail.offpolicy import bc_term, split_batch
+from dgail.success import SuccessClassifier, demo_success_labels
 from dgail.symmetry import check_rotation
 from dgail.loop import LoopConfig, Trainer, mean_metrics
 
@@ -122,6 +123,10 @@ class DGAILConfig:
     demo_speed: str = "keep"
     """Beyond the paper: 'scale' or 'contract': demonstrations made faster than recorded
     (dgail.data.imperfect: full_speed, contract_time); 'keep' = as recorded."""
+    success_reward: float = 0.0
+    """Beyond the paper: weight lambda of a learned success bonus, r = r_D + lambda * C(s'|g),
+    C a classifier of the demonstrations' next states by their recorded per-step success
+    (dgail.success), so that reaching the goal sooner than the demonstrator pays. 0 = off."""
     num_demos: int | None = None
     """Use only the first N demonstration episodes (None: all)."""
     demos: str | None = None
@@ -142,7 +147,8 @@ class DGAILConfig:
             raise DgailError(f"minibatch_per must be one of {MINIBATCH_PER}, "
                              f"not {self.minibatch_per!r}")
         check_probability("random_eps", self.random_eps)
-        for name in ("zeta1", "zeta2", "zeta3", "demo_ratio", "noise_eps", "bc_weight"):
+        for name in ("zeta1", "zeta2", "zeta3", "demo_ratio", "noise_eps", "bc_weight",
+                     "success_reward"):
             if getattr(self, name) < 0:
                 raise DgailError(f"{name} must be >= 0, not {getattr(self, name)}")
         if self.updates_per_cycle < 1 or self.disc_updates < 0 or self.batch_size < 1:
@@ -153,12 +159,17 @@ class DGAILConfig:
         check_probability("gen_relabel", self.gen_relabel)
         check_rotation(self.demo_rotate)
         check_demo_handling(self.demo_failures, self.demo_idle, self.demo_speed)
+        if self.success_reward > 0 and self.demo_relabel > 0:
+            raise DgailError("success_reward learns from the demonstrations' recorded success, "
+                             "which a relabelled goal does not have: set demo_relabel to 0")
 
     def resolved(self) -> "DGAILConfig":
         """Fill the TD-target clip from the reward's range (the env's [-1/(1-g), 0] would be wrong)."""
         ddpg = self.loop.ddpg
         if ddpg.target_clip is None:
-            ddpg = replace(ddpg, target_clip=self.disc.return_range(ddpg.gamma))
+            lo, hi = self.disc.return_range(ddpg.gamma)
+            hi += self.success_reward / (1.0 - ddpg.gamma)  # the bonus's share of the return
+            ddpg = replace(ddpg, target_clip=(lo, hi))
         return replace(self, loop=replace(self.loop, ddpg=ddpg))
 
 
@@ -179,8 +190,14 @@ class DGAIL(Trainer):
                                  "(actor_on_demos)")
             self.actor_terms.append(bc_term(config.bc_weight, config.bc_q_filter,
                                             demo_rows=lambda: self.demo_rows))
+        self.success = None
+        if config.success_reward > 0:
+            self.success = SuccessClassifier(self.spec, seed=self.loop.seed,
+                                             device=self.agent.device)
         self.compiled = None
         if self.loop.ddpg.compile_updates:
+            if self.success is not None:
+                raise DgailError("--compile does not support --success-reward: drop one")
             from dgail.fused import CompiledDGAIL
 
             self.compiled = CompiledDGAIL(self)
@@ -214,7 +231,13 @@ class DGAIL(Trainer):
         gen_draws, demo_draws = self.draw_pairs(n, cfg.batch_size, cfg.gen_relabel,
                                                 self.demo_batch, cfg.demo_relabel)
         gen = split_batch(self.agent.to_batch(self.replay.gather(gen_draws)), n)
-        demo = split_batch(self.agent.to_batch(self.gather_demos(demo_draws)), n)
+        gathered = self.gather_demos(demo_draws)
+        demo = self.agent.to_batch(gathered)
+        if self.success is not None:  # the recorded success after each drawn step
+            labels = demo_success_labels(self.demo_is_success, gathered["episode_index"],
+                                         gathered["t"])
+            demo["success"] = torch.as_tensor(labels, device=self.agent.device)
+        demo = split_batch(demo, n)
         return list(zip(gen, demo))
 
     @staticmethod
@@ -230,7 +253,10 @@ class DGAIL(Trainer):
                 action = batch["action"]
             else:
                 action = self.agent.actor(batch["x"]) if pi is None else pi.detach()
-            return self.disc.reward(batch["x"], action).float()
+            reward = self.disc.reward(batch["x"], action).float()
+            if self.success is not None:
+                reward = reward + self.config.success_reward * self.success.prob(batch["x_next"])
+            return reward
 
     def learn(self, gen: dict, demo: dict, reward: torch.Tensor | None = None
               ) -> dict[str, float]:
@@ -252,6 +278,9 @@ class DGAIL(Trainer):
         for _ in range(cfg.disc_updates):
             metrics = self.disc.update(demo["x"], demo["action"], gen_x, gen_action,
                                        agent.autocast(), self.rng)
+        if self.success is not None:
+            metrics.update(self.success.update(demo["x_next"], demo["success"],
+                                               agent.autocast()))
         batch = self.joined(gen, demo)
         self.demo_rows = len(demo["x"])
         # 2. the critic, eqs. (13)-(15), on both halves: r = D(s|g, mu(s|g)) from the current
@@ -310,4 +339,7 @@ class DGAIL(Trainer):
 
     # ------------------------------------------------------------------ checkpoint extras
     def extra_state(self):
-        return {"discriminator": self.disc.net}, {"discriminator": self.disc.opt}, {}
+        modules, optimizers = {"discriminator": self.disc.net}, {"discriminator": self.disc.opt}
+        if self.success is not None:
+            modules["success"], optimizers["success"] = self.success.net, self.success.opt
+        return modules, optimizers, {}
