@@ -1,0 +1,102 @@
+"""dgail's success bonus (dgail.success, --success-reward): a classifier of the demonstrations'
+next states by their recorded per-step success, added to D's reward; in a real training, from
+real keyboard-style demonstrations."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from dgail.algos.dgail import DGAIL, DGAILConfig
+from dgail.configs import to_dict
+from dgail.data import read_demos
+from dgail.errors import DgailError
+from dgail.loop import LoopConfig
+from dgail.runs import RunDir
+from dgail.success import demo_success_labels
+
+
+@pytest.fixture(scope="module")
+def keyboard_file(tmp_path_factory):
+    """Twelve real push episodes of the keyboard-style demonstrator (slow; some fail)."""
+    from dgail.data.record import RecordConfig, record_demos
+
+    path = tmp_path_factory.mktemp("kbd") / "keyboard.h5"
+    return record_demos(RecordConfig("push", 12, expert="keyboard", n_envs=12, workers=0), path)
+
+
+def _trainer(tmp_path, demos, **kw):
+    loop = LoopConfig(task="push", epochs=1, cycles_per_epoch=1, n_envs=2, workers=0,
+                      test_episodes=2, buffer_episodes=20)
+    config = DGAILConfig(loop=loop, updates_per_cycle=150, batch_size=128, **kw).resolved()
+    return DGAIL(config, RunDir.create(tmp_path / "run", to_dict(config)), demos)
+
+
+def test_the_classifier_learns_the_recorded_success_and_the_reward_carries_it(tmp_path,
+                                                                               keyboard_file):
+    demos = read_demos(keyboard_file)
+    assert 0 < demos.is_success.mean() < 1  # both labels are there to learn
+    torch.manual_seed(0)
+    trainer = _trainer(tmp_path, demos, success_reward=10.0)
+    trainer.replay.store(dict(trainer.demo_buffer.data))  # the generator's half: any episodes
+    for gen, demo in trainer.sample_batches(150):  # 150 learning iterations, a classifier step each
+        trainer.learn(gen, demo)
+    # every demonstration transition, by the label the file recorded after its step
+    ep, t = np.divmod(np.arange(demos.actions.shape[0] * demos.actions.shape[1]),
+                      demos.actions.shape[1])
+    labels = demo_success_labels(demos.is_success, ep, t)
+    x_next = trainer.agent.preprocess(demos.observations[ep, t + 1], demos.desired_goals[ep, t])
+    predicted = trainer.success.prob(x_next).numpy() > 0.5
+    assert (predicted == (labels > 0.5)).mean() > 0.9
+    # the critic's reward is D's plus 10 times the classifier's probability at the next state
+    gen, demo = trainer.sample_batches(1)[0]
+    batch = trainer.joined(gen, demo)
+    with torch.no_grad():
+        pi = trainer.agent.actor(batch["x"])
+        from_d = trainer.disc.reward(batch["x"], pi)
+    bonus = trainer.reward_of(batch, pi) - from_d
+    torch.testing.assert_close(bonus, 10.0 * trainer.success.prob(batch["x_next"]))
+    assert bonus[len(gen["x"]):].max() > 9.0  # some demonstration rows are successes
+    # the TD-target clip makes room for the bonus's share of the return
+    lo, hi = trainer.config.disc.return_range(trainer.config.loop.ddpg.gamma)
+    assert trainer.config.loop.ddpg.target_clip == (lo, pytest.approx(hi + 10.0 / 0.02))
+
+
+def test_without_the_bonus_nothing_is_learnt_or_added(tmp_path, keyboard_file):
+    trainer = _trainer(tmp_path, read_demos(keyboard_file))
+    assert trainer.success is None
+    trainer.replay.store(dict(trainer.demo_buffer.data))
+    gen, demo = trainer.sample_batches(1)[0]
+    assert "success" not in demo
+    batch = trainer.joined(gen, demo)
+    with torch.no_grad():
+        pi = trainer.agent.actor(batch["x"])
+        torch.testing.assert_close(trainer.reward_of(batch, pi), trainer.disc.reward(batch["x"], pi))
+
+
+def test_bad_success_settings_are_clear_errors():
+    with pytest.raises(DgailError, match="success_reward must be >= 0"):
+        DGAILConfig(success_reward=-1.0)
+    with pytest.raises(DgailError, match="demo_relabel"):
+        DGAILConfig(success_reward=1.0, demo_relabel=0.5)
+
+
+def test_cli_trains_and_resumes_with_the_bonus(tmp_path, keyboard_file, cli):
+    tiny = ["--cycles", "1", "--n-envs", "2", "--updates", "3", "--batch-size", "16",
+            "--test-episodes", "2", "--buffer-episodes", "20", "--workers", "0",
+            "--pretrain-steps", "10"]
+    run = tmp_path / "run"
+    result = cli("train", "--demos", keyboard_file, "--epochs", "1", *tiny, "--run-dir", run,
+                 "--success-reward", "5")
+    assert result.exit_code == 0, result.output
+    assert json.loads((run / "config.json").read_text())["success_reward"] == 5.0
+    result = cli("train", "--resume", run, "--epochs", "2")
+    assert result.exit_code == 0, result.output
+    rows = (run / "metrics.csv").read_text().splitlines()
+    header = rows[0].split(",")
+    assert len(rows) == 3 and "train/success/accuracy" in header
+    result = cli("train", "--demos", keyboard_file, "--epochs", "1", *tiny, "--run-dir",
+                 tmp_path / "bad", "--success-reward", "-1")
+    assert result.exit_code == 2 and "success_reward" in result.output
+    assert not (tmp_path / "bad").exists()
