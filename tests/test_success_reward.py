@@ -2,6 +2,7 @@
 next states by their recorded per-step success, added to D's reward; in a real training, from
 real keyboard-style demonstrations."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -75,11 +76,15 @@ def test_without_the_bonus_nothing_is_learnt_or_added(tmp_path, keyboard_file):
         torch.testing.assert_close(trainer.reward_of(batch, pi), trainer.disc.reward(batch["x"], pi))
 
 
-def test_bad_success_settings_are_clear_errors():
+def test_bad_success_settings_are_clear_errors(tmp_path, keyboard_file):
     with pytest.raises(DgailError, match="success_reward must be >= 0"):
         DGAILConfig(success_reward=-1.0)
     with pytest.raises(DgailError, match="demo_relabel"):
         DGAILConfig(success_reward=1.0, demo_relabel=0.5)
+    demos = read_demos(keyboard_file)  # a file whose steps are all failures: nothing to learn
+    never = dataclasses.replace(demos, is_success=np.zeros_like(demos.is_success))
+    with pytest.raises(DgailError, match="every step of the 12 episodes used is a failure"):
+        _trainer(tmp_path, never, success_reward=1.0)
 
 
 def test_cli_trains_and_resumes_with_the_bonus(tmp_path, keyboard_file, cli):

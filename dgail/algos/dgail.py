@@ -192,6 +192,13 @@ class DGAIL(Trainer):
                                             demo_rows=lambda: self.demo_rows))
         self.success = None
         if config.success_reward > 0:
+            share = float(self.demo_is_success.mean())
+            if share in (0.0, 1.0):
+                raise DgailError(
+                    f"{demos.path}: --success-reward learns from the demonstrations' per-step "
+                    f"success (is_success), but every step of the {len(self.demo_buffer)} "
+                    f"episodes used is a {'success' if share else 'failure'}: nothing to tell "
+                    f"apart; drop --success-reward")
             self.success = SuccessClassifier(self.spec, seed=self.loop.seed,
                                              device=self.agent.device)
         self.compiled = None
