@@ -492,10 +492,30 @@ def launch(make_trainer: Callable[[Any, RunDir], Trainer], config, method: str,
         if run.last_ckpt.exists():
             trainer.resume()
     else:
-        path = run_dir or new_run_dir(out, method, config.loop.task, config.loop.seed)
+        path = Path(run_dir or new_run_dir(out, method, config.loop.task, config.loop.seed))
+        before = set(path.iterdir()) if path.is_dir() else None
         run = RunDir.create(path, {"method": method, **to_dict(config)}, command)
-        trainer = make_trainer(config, run)
+        try:
+            trainer = make_trainer(config, run)
+        except DgailError:  # refused before it began (e.g. its demonstrations): leave no run
+            remove_created(path, before)
+            raise
     return run, trainer.train(callbacks)
+
+
+def remove_created(path: Path, before: set[Path] | None) -> None:
+    """Undo a run directory's creation: all of `path` if it did not exist (`before` None),
+    else only the entries that were not in it before."""
+    import shutil
+
+    if before is None:
+        shutil.rmtree(path, ignore_errors=True)
+        return
+    for entry in set(path.iterdir()) - before:
+        if entry.is_dir() and not entry.is_symlink():
+            shutil.rmtree(entry, ignore_errors=True)
+        else:
+            entry.unlink(missing_ok=True)
 
 
 FORKABLE = {

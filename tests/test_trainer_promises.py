@@ -241,3 +241,20 @@ def test_early_stop_is_the_default_of_dgail_train_without_epochs_or_preset():
     assert early_stop("bc", None, None, None) is None
     assert early_stop("dgail", None, None, 0.0) is None  # --until-success 0: off
     assert early_stop("ddpgfd", None, 40, 0.9) == 0.9
+
+
+def test_a_training_refused_at_its_start_leaves_no_run_behind(tmp_path, demo_file, cli):
+    # the trainer refuses the demonstrations (more asked for than the file holds): exit 2, and
+    # the run directory it was to write is not left half made, so the same command can be rerun
+    run = tmp_path / "run"
+    result = cli("train", "--demos", demo_file, "--num-demos", "7", "--epochs", "1",
+                 "--workers", "0", "--run-dir", run)
+    assert result.exit_code == 2 and "holds only 6 episodes" in result.output
+    assert not run.exists()
+    # a directory the user made is kept, with what it held, and only what was created goes
+    run.mkdir()
+    (run / "notes.txt").write_text("mine")
+    result = cli("train", "--demos", demo_file, "--num-demos", "7", "--epochs", "1",
+                 "--workers", "0", "--run-dir", run)
+    assert result.exit_code == 2
+    assert sorted(p.name for p in run.iterdir()) == ["notes.txt"]
