@@ -41,7 +41,8 @@ def test_the_issue_runs_in_order():
     assert her.demos is None
 
 
-def test_status_done_partial_todo_and_the_zeta_stage(tmp_path):
+def test_status_done_partial_todo_and_the_zeta_stage(tmp_path, monkeypatch):
+    monkeypatch.setattr(runner, "DEST", tmp_path / "repository-copy")
     runs = runner.runs()
     seed2 = runs[0]
     fake_run(tmp_path, seed2.name, 100, ["heldout-last-n500-s0.json"])
@@ -65,7 +66,8 @@ def test_the_epoch_the_ewma_stays_above_95_from():
     assert runner.first_sustained([0.96, 0.9]) is None
 
 
-def test_the_table_says_never_for_a_finished_run_below_95(tmp_path):
+def test_the_table_says_never_for_a_finished_run_below_95(tmp_path, monkeypatch):
+    monkeypatch.setattr(runner, "DEST", tmp_path / "repository-copy")
     runs = runner.runs()
     seed2 = runs[0]
     run = tmp_path / "runs" / seed2.name
@@ -80,3 +82,29 @@ def test_the_table_says_never_for_a_finished_run_below_95(tmp_path):
     assert "100 / 100" in row and "never (highest 0.946, epoch 42)" in row and "95.8 %" in row
     (run / "metrics.csv").write_text("\n".join(rows[:51]) + "\n")  # half way: not yet
     assert "not yet" in runner.table_rows(tmp_path, "1-seeds")[0]
+
+
+def test_the_repository_copy_counts_and_is_never_shortened(tmp_path, monkeypatch):
+    """A run finished in the repository's copy is done on a fresh machine; a run restarted
+    there from epoch 0 neither replaces a longer committed record on sync nor hides it from
+    the table."""
+    dest = tmp_path / "repository-copy"
+    monkeypatch.setattr(runner, "DEST", dest)
+    runs = runner.runs()
+    seed2, seed3 = runs[0], runs[2]
+    fake_run(dest.parent / "kept", seed2.name, 100,
+             ["heldout-last-n500-s0.json", "heldout-last-n500-s1.json"])
+    (dest.parent / "kept" / "runs").rename(dest)
+    assert runner.status_of(seed2, tmp_path / "fresh", runs)[0] == "to do"  # no policy yet
+    (dest / seed2.name / "policy.safetensors").write_bytes(b"")
+    assert runner.status_of(seed2, tmp_path / "fresh", runs) == ("done", 100, 100)
+    fake_run(dest.parent, seed3.name, 39)  # committed as it advanced, then the machine was lost
+    (dest.parent / "runs" / seed3.name).rename(dest / seed3.name)
+    root = tmp_path / "fresh"
+    fake_run(root, seed3.name, 5)  # restarted from 0
+    assert runner.source_of(seed3, root) == dest / seed3.name
+    runner.sync(root, dest)
+    assert runner.epochs_done(dest / seed3.name) == 39
+    fake_run(tmp_path / "later", seed3.name, 40)
+    runner.sync(tmp_path / "later", dest)
+    assert runner.epochs_done(dest / seed3.name) == 40

@@ -133,13 +133,30 @@ def stage(run: Run, root: Path, all_runs: list[Run]) -> int:
     if run.stage_epochs is None:
         return run.epochs
     peers = [r for r in all_runs if r.group == run.group]
-    if all(epochs_done(root / "runs" / r.name) >= r.stage_epochs for r in peers):
+    if all(epochs_done(source_of(r, root)) >= r.stage_epochs for r in peers):
         return run.epochs
     return run.stage_epochs
 
 
+def finished_in(run: Run, run_dir: Path) -> bool:
+    """Whether run_dir holds the whole of `run`: every epoch, its evals and its policy."""
+    return (epochs_done(run_dir) >= run.epochs and (run_dir / "policy.safetensors").exists()
+            and all(p.exists() for p in evals_needed(run, run_dir)))
+
+
+def source_of(run: Run, root: Path, dest: Path | None = None) -> Path:
+    """Where a run's record is read from: ROOT/runs/<name>, or the repository's copy
+    (dest/<name>) where that has more epochs (a run finished on another machine, or one that
+    ROOT restarted from epoch 0 after a lost machine)."""
+    here, kept = root / "runs" / run.name, (dest or DEST) / run.name
+    return kept if epochs_done(kept) > epochs_done(here) else here
+
+
 def status_of(run: Run, root: Path, all_runs: list[Run]) -> tuple[str, int, int]:
-    """(state, epochs done, epochs wanted now)."""
+    """(state, epochs done, epochs wanted now). A run finished in the repository's copy
+    (docs/results/paper-configuration/<name>) is done wherever ROOT is."""
+    if finished_in(run, DEST / run.name):
+        return "done", run.epochs, run.epochs
     run_dir = root / "runs" / run.name
     done, want = epochs_done(run_dir), stage(run, root, all_runs)
     if done >= run.epochs and all(p.exists() for p in evals_needed(run, run_dir)):
@@ -265,6 +282,10 @@ def sync(root: Path, dest: Path) -> None:
         if not (src / "config.json").exists():
             continue
         out = dest / r.name
+        if epochs_done(out) > epochs_done(src):  # never replace a longer record with a shorter
+            print(f"{r.name}: kept the copy's {epochs_done(out)} epochs "
+                  f"({epochs_done(src)} under {root})")
+            continue
         (out / "eval").mkdir(parents=True, exist_ok=True)
         for f in ("config.json", "metrics.csv", "policy.safetensors"):
             if (src / f).exists():
@@ -292,7 +313,7 @@ def table_rows(root: Path, group: str) -> list[str]:
     for r in runs():
         if r.group != group:
             continue
-        run_dir = root / "runs" / r.name
+        run_dir = source_of(r, root)
         path = run_dir / "metrics.csv"
         if not path.exists():
             rows.append(f"| {r.name} | 0 / {r.epochs} | | | not started |")
