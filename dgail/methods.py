@@ -208,13 +208,16 @@ def few_demo_defaults(method: str, task: str, n_demos: int | None, preset: str |
     return dict(FEW_DEMO_DEFAULTS.get(method, {}))
 
 
-DEMO_QUALITY_DEFAULTS = {"dgail": {"demo_idle": "skip"}}
+DEMO_QUALITY_DEFAULTS = {"dgail": {"demo_idle": "skip", "success_reward": 20.0}}
 """Per method, what `dgail train` does with imperfect demonstrations (dgail.data.imperfect),
 each only where the file needs it (demo_quality_defaults); options a user gives still win.
 dgail skips idle steps: on the keyboard-style demonstrator's 100 push episodes (20 epochs) the
 monitor's mean over epochs 11-19 rose from 0.526 / 0.548 to 0.718 / 0.730 (seeds 0 / 1) and the
 held-out success from 52.6 / 53.6 % (40 epochs) to 66.8 / 73.6 % (docs/results/exp5-demo-quality,
-7.1). Relabelling failures
+7.1). Where FAILED_SHARE or more of the episodes miss their goal, dgail adds the success bonus
+(dgail.success, weight 20): on the same demonstrations (78 % successful, idle steps skipped) the
+held-out success at 20 epochs rose from 66.8 / 73.6 % to 90.8 / 90.4 % (7.5); files of successful
+episodes (the expert's recordings) are trained as before. Relabelling failures
 (`demo_failures`) is not a default: on the same demonstrations it left the monitor where it was
 (0.522 alone against 0.526; 0.696 with the skip against 0.718)."""
 IDLE_SHARE = 0.05
@@ -227,7 +230,8 @@ demonstrator: 0.5; the builtin expert: 0.98; the expert with action noise 0.3: 0
 DEMO_QUALITY_DEFAULTS names a demo_speed. None does: on the keyboard-style demonstrations both
 transforms (scale, contract) made the cloned policy worse (docs/methods.md)."""
 FAILED_SHARE = 0.05
-"""Relabel failed demonstrations when at least this share of the episodes failed (the
+"""Add the success bonus (or relabel failed demonstrations, where DEMO_QUALITY_DEFAULTS names a
+demo_failures) when at least this share of the episodes failed (the
 keyboard-style demonstrator: 22 %; the builtin expert's recordings: 0.2 % of 1000, 0.4 % of
 10 000, left as recorded: their runs were measured so)."""
 
@@ -237,6 +241,8 @@ def demo_quality_defaults(method: str, demos, preset: str | None = None
     """(option, value, why) that `dgail train` adds for `method` learning from `demos` (the
     episodes it will learn from), judged from the demonstrations themselves: their goals and
     achieved goals (the success metadata is not needed) and their actions."""
+    import numpy as np
+
     from dgail.data.imperfect import failed_episodes, motion_command, moving_steps
     from dgail.envs import success_threshold
 
@@ -257,6 +263,13 @@ def demo_quality_defaults(method: str, demos, preset: str | None = None
         out.append(("demo_idle", wanted["demo_idle"],
                     f"{100 * idle:.0f} % of the demonstrations' steps are idle before their "
                     f"goal is reached: those are skipped (--demo-idle keep: all steps)"))
+    recorded = float(np.mean(demos.is_success)) if demos.n_episodes else 0.0
+    if "success_reward" in wanted and failed >= FAILED_SHARE * n and 0.0 < recorded < 1.0:
+        out.append(("success_reward", wanted["success_reward"],
+                    f"{failed} of {n} demonstrations miss their goal at the last step: the "
+                    f"reward adds {wanted['success_reward']:g} x a success classifier learnt from "
+                    f"their recorded per-step success, so that the policy is paid for reaching "
+                    f"the goal rather than for moving as they do (--success-reward 0: off)"))
     if "demo_speed" in wanted:
         command = motion_command(demos, threshold)
         if 0.0 < command <= SLOW_COMMAND:

@@ -136,7 +136,15 @@ def resolve_training(method: str = "dgail", demos: str | Path | None = None,
             choose(f"{demos}: no success metadata: each episode's success is its last step's "
                    f"is_success ({int(data.success.sum())} of {data.n_episodes} successful)")
         for key, value, why in demo_quality_defaults(method, data, preset):
-            if options.get(key) is None:
+            clash = [flag for o, flag in (("demo_relabel", "--demo-relabel"),
+                                          ("compile_updates", "--compile")) if options.get(o)
+                     ] if key == "success_reward" else []
+            if key == "success_reward" and options.get("demo_failures") == "relabel":
+                continue  # relabelled, the demonstrations no longer miss their goals
+            if clash and options.get(key) is None:
+                choose(f"{why.split(': ')[0]}, but {' and '.join(clash)} do not combine with "
+                       f"the success bonus: trained without it (docs/methods.md)")
+            elif options.get(key) is None:
                 options[key] = value
                 choose(f"{why} (docs/methods.md)")
         note = failed_demos_note(data, options.get("demo_failures") or "keep")

@@ -387,7 +387,7 @@ def test_reward_clip_is_an_option_recorded_in_the_config(tmp_path, demo_file, cl
 
     flags = ("--method", "dgail", "--demos", demo_file, "--epochs", "1", "--cycles", "1",
              "--n-envs", "1", "--updates", "1", "--pretrain-steps", "0", "--test-episodes", "1",
-             "--workers", "0")
+             "--workers", "0", "--success-reward", "0")  # the file's failures: no bonus
     result = cli("train", *flags, "--reward-clip", "20", "--disc-input-noise", "0.2",
                  "--run-dir", tmp_path / "a")
     config = json.loads((tmp_path / "a" / "config.json").read_text())

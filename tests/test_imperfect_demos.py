@@ -166,6 +166,7 @@ def test_expert_demonstrations_are_left_as_recorded(tmp_path):
     path = record_demos(RecordConfig("push", 10, n_envs=10, workers=0), tmp_path / "expert.h5")
     plan = resolve_training("dgail", path, epochs=1, seed=0)
     assert (plan.config.demo_failures, plan.config.demo_idle) == ("keep", "keep")
+    assert plan.config.success_reward == 0.0  # trained as before: no success bonus
     assert not any("idle" in line or "miss their goal" in line for line in plan.choices)
 
 
@@ -343,3 +344,33 @@ def test_success_metadata_missing_is_taken_from_the_steps_and_validate_says_so(t
     with h5py.File(only_first, "r+") as f:
         f["data/demo_0"].attrs.pop("first_success_step")
     assert any("first_success_step" in p for p in validate_demos(only_first))
+
+
+def test_the_success_bonus_is_a_default_only_where_demonstrations_fail(keyboard_file):
+    """dgail adds the success bonus (weight 20) to a file of which 5 % or more of the episodes
+    miss their goal, and says so; the config is the one `--success-reward 20` gives (the runs
+    measured with the option are the default's). A user's value, a preset, relabelled failures
+    and the options it does not combine with each leave it out, the last said."""
+    from dgail.resolve import resolve_training
+
+    failed = int((read_demos(keyboard_file).success == 0).sum())
+    assert failed >= 1  # of 12: 8 % or more
+    plan = resolve_training("dgail", keyboard_file, epochs=1, seed=0)
+    assert plan.config.success_reward == 20.0
+    assert any(f"{failed} of 12 demonstrations miss their goal" in line and
+               "--success-reward 0: off" in line for line in plan.choices), plan.choices
+    given = resolve_training("dgail", keyboard_file, epochs=1, seed=0, success_reward=20.0)
+    assert to_dict(given.config) == to_dict(plan.config)
+    assert resolve_training("dgail", keyboard_file, epochs=1, seed=0,
+                            success_reward=0.0).config.success_reward == 0.0
+    assert resolve_training("dgail", keyboard_file, preset="paper", epochs=1,
+                            seed=0).config.success_reward == 0.0
+    assert resolve_training("dgail", keyboard_file, epochs=1, seed=0,
+                            demo_failures="relabel").config.success_reward == 0.0
+    plan = resolve_training("dgail", keyboard_file, epochs=1, seed=0, compile_updates=True)
+    assert plan.config.success_reward == 0.0
+    assert any("--compile do not combine with the success bonus" in line
+               for line in plan.choices), plan.choices
+    for method in ("bc", "ddpgfd"):  # dgail's reward only
+        assert "success_reward" not in to_dict(
+            resolve_training(method, keyboard_file, epochs=1, seed=0).config)
