@@ -113,7 +113,7 @@ def train(
                                         "transitions for D and the critic (0).", "--gen-relabel"),
     success_reward: Optional[float] = _opt(
         "dgail: weight of a success bonus, a classifier of the demos' next states by their "
-        "recorded per-step success, added to D's reward. Default: 20 where 5 % of the "
+        "recorded per-step success, added to D's reward. Default: 20 on push where 5 % of the "
         "demonstrations or more miss their goal (it says so), else 0 (off).", "--success-reward"),
     demo_ratio: Optional[float] = _opt("Demo samples per exploration sample (1).", "--demo-ratio"),
     bc_weight: Optional[float] = _opt("Weight of a BC loss on demo rows (dgail 1000, ddpgfd 0).",

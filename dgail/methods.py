@@ -216,9 +216,10 @@ monitor's mean over epochs 11-19 rose from 0.526 / 0.548 to 0.718 / 0.730 (seeds
 held-out success from 52.6 / 53.6 % (40 epochs) to 66.8 / 73.6 % (docs/results/exp5-demo-quality,
 7.1). Where FAILED_SHARE or more of the episodes miss their goal, dgail adds the success bonus
 (dgail.success, weight 20): on the same demonstrations (78 % successful, idle steps skipped) the
-held-out success at 20 epochs rose from 66.8 / 73.6 % to 90.8 / 90.4 % (7.5); files of successful
-episodes (the expert's recordings) are trained as before. Relabelling failures
-(`demo_failures`) is not a default: on the same demonstrations it left the monitor where it was
+held-out success at 20 epochs rose from 66.8 / 73.6 % to 90.8 / 90.4 % and on the weaker
+expert's (50 % successful) from 29.2 % (40 epochs) to 63.8 % (seed 0; 7.5); files of successful
+episodes (the expert's recordings) are trained as before; push only (SUCCESS_REWARD_TASKS).
+Relabelling failures (`demo_failures`) is not a default: on the same demonstrations it left the monitor where it was
 (0.522 alone against 0.526; 0.696 with the skip against 0.718)."""
 IDLE_SHARE = 0.05
 """Skip idle steps when at least this share of the steps are idle before the goal is reached
@@ -229,6 +230,12 @@ SLOW_COMMAND = 0.75
 demonstrator: 0.5; the builtin expert: 0.98; the expert with action noise 0.3: 0.96), where
 DEMO_QUALITY_DEFAULTS names a demo_speed. None does: on the keyboard-style demonstrations both
 transforms (scale, contract) made the cloned policy worse (docs/methods.md)."""
+SUCCESS_REWARD_TASKS = ("push",)
+"""The tasks on which the success bonus is a default (where it was measured to help: push, from
+the keyboard-style demonstrator's and the weaker expert's files). On pick-and-place, from the
+keyboard-style demonstrator's 100 episodes (80 % successful), it held 78.8 % after 20 epochs
+against the defaults' 79.8 % after 40 (seed 0; section 7.5): no gain measured, so there it is an
+option."""
 FAILED_SHARE = 0.05
 """Add the success bonus (or relabel failed demonstrations, where DEMO_QUALITY_DEFAULTS names a
 demo_failures) when at least this share of the episodes failed (the
@@ -264,7 +271,8 @@ def demo_quality_defaults(method: str, demos, preset: str | None = None
                     f"{100 * idle:.0f} % of the demonstrations' steps are idle before their "
                     f"goal is reached: those are skipped (--demo-idle keep: all steps)"))
     recorded = float(np.mean(demos.is_success)) if demos.n_episodes else 0.0
-    if "success_reward" in wanted and failed >= FAILED_SHARE * n and 0.0 < recorded < 1.0:
+    if "success_reward" in wanted and demos.task in SUCCESS_REWARD_TASKS \
+            and failed >= FAILED_SHARE * n and 0.0 < recorded < 1.0:
         out.append(("success_reward", wanted["success_reward"],
                     f"{failed} of {n} demonstrations miss their goal at the last step: the "
                     f"reward adds {wanted['success_reward']:g} x a success classifier learnt from "

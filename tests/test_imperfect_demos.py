@@ -371,6 +371,12 @@ def test_the_success_bonus_is_a_default_only_where_demonstrations_fail(keyboard_
     assert plan.config.success_reward == 0.0
     assert any("--compile do not combine with the success bonus" in line
                for line in plan.choices), plan.choices
+    from dgail.methods import demo_quality_defaults  # push only: no gain measured elsewhere
+
+    demos = read_demos(keyboard_file)
+    assert "success_reward" in {key for key, _, _ in demo_quality_defaults("dgail", demos)}
+    assert "success_reward" not in {key for key, _, _ in demo_quality_defaults(
+        "dgail", replace(demos, attrs={**demos.attrs, "task": "pick-and-place"}))}
     for method in ("bc", "ddpgfd"):  # dgail's reward only
         assert "success_reward" not in to_dict(
             resolve_training(method, keyboard_file, epochs=1, seed=0).config)
