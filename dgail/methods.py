@@ -217,10 +217,11 @@ held-out success from 52.6 / 53.6 % (40 epochs) to 66.8 / 73.6 % (docs/results/e
 7.1). Where FAILED_SHARE or more of the episodes miss their goal, dgail adds the success bonus
 (dgail.success, weight 20): on the same demonstrations (78 % successful, idle steps skipped) the
 held-out success at 20 epochs rose from 66.8 / 73.6 % to 90.8 / 90.4 % and on the weaker
-expert's (50 % successful) from 28.6 % (40 epochs) to 66.0 % (63.8 / 68.2 %; 7.5); files of successful
-episodes (the expert's recordings) are trained as before; push only (SUCCESS_REWARD_TASKS).
-Relabelling failures (`demo_failures`) is not a default: on the same demonstrations it left the monitor where it was
-(0.522 alone against 0.526; 0.696 with the skip against 0.718)."""
+expert's (50 % successful) from 28.6 % (40 epochs) to 66.0 % (63.8 / 68.2 %; 7.5); files of
+successful episodes (the expert's recordings) are trained as before; push only
+(SUCCESS_REWARD_TASKS). Relabelling failures (`demo_failures`) is not a default: on the same
+demonstrations it left the monitor where it was (0.522 alone against 0.526; 0.696 with the skip
+against 0.718)."""
 IDLE_SHARE = 0.05
 """Skip idle steps when at least this share of the steps are idle before the goal is reached
 (the keyboard-style demonstrator: 16 %; the builtin expert: 0.04 %)."""

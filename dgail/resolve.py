@@ -63,6 +63,11 @@ def builtin_demos(task: str, wanted: int | None, say: Callable[[str], None] = la
         getattr(on_batch, "stop", lambda: None)()
 
 
+SUCCESS_BONUS_CLASHES = (("demo_relabel", "--demo-relabel"), ("compile_updates", "--compile"))
+"""The options the success bonus does not combine with (DGAILConfig and DGAIL refuse them): where
+the user gives one, the bonus's default is left out and that is said."""
+
+
 def resolve_training(method: str = "dgail", demos: str | Path | None = None,
                      env: str | None = None, preset: str | None = None,
                      resume: str | Path | None = None,
@@ -136,17 +141,18 @@ def resolve_training(method: str = "dgail", demos: str | Path | None = None,
             choose(f"{demos}: no success metadata: each episode's success is its last step's "
                    f"is_success ({int(data.success.sum())} of {data.n_episodes} successful)")
         for key, value, why in demo_quality_defaults(method, data, preset):
-            clash = [flag for o, flag in (("demo_relabel", "--demo-relabel"),
-                                          ("compile_updates", "--compile")) if options.get(o)
-                     ] if key == "success_reward" else []
-            if key == "success_reward" and options.get("demo_failures") == "relabel":
-                continue  # relabelled, the demonstrations no longer miss their goals
-            if clash and options.get(key) is None:
-                choose(f"{why.split(': ')[0]}, but {' and '.join(clash)} do not combine with "
-                       f"the success bonus: trained without it (docs/methods.md)")
-            elif options.get(key) is None:
-                options[key] = value
-                choose(f"{why} (docs/methods.md)")
+            if options.get(key) is not None:
+                continue  # the user's value wins
+            if key == "success_reward":
+                if options.get("demo_failures") == "relabel":
+                    continue  # relabelled, the demonstrations no longer miss their goals
+                clash = [flag for option, flag in SUCCESS_BONUS_CLASHES if options.get(option)]
+                if clash:
+                    choose(f"{why.split(': ')[0]}, but {' and '.join(clash)} do not combine "
+                           f"with the success bonus: trained without it (docs/methods.md)")
+                    continue
+            options[key] = value
+            choose(f"{why} (docs/methods.md)")
         note = failed_demos_note(data, options.get("demo_failures") or "keep")
         if note:
             choose(note)

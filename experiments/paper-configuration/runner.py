@@ -144,11 +144,11 @@ def finished_in(run: Run, run_dir: Path) -> bool:
             and all(p.exists() for p in evals_needed(run, run_dir)))
 
 
-def source_of(run: Run, root: Path, dest: Path | None = None) -> Path:
+def source_of(run: Run, root: Path) -> Path:
     """Where a run's record is read from: ROOT/runs/<name>, or the repository's copy
-    (dest/<name>) where that has more epochs (a run finished on another machine, or one that
+    (DEST/<name>) where that has more epochs (a run finished on another machine, or one that
     ROOT restarted from epoch 0 after a lost machine)."""
-    here, kept = root / "runs" / run.name, (dest or DEST) / run.name
+    here, kept = root / "runs" / run.name, DEST / run.name
     return kept if epochs_done(kept) > epochs_done(here) else here
 
 
