@@ -30,8 +30,9 @@ def train(
                    "expert and cached."),
     env: Optional[str] = typer.Option(None, "--env", help="Task (default: the dataset's, or push)."),
     epochs: Optional[int] = typer.Option(
-        None, help="Epochs of 100 episodes (n-envs x cycles); default 50, or with --resume the "
-                   "run's own total (give more to extend it)."),
+        None, help="Epochs of 100 episodes (n-envs x cycles); default 50 (20 where dgail adds "
+                   "the success bonus by default), or with --resume the run's own total (give "
+                   "more to extend it)."),
     seed: int = typer.Option(0, help="Seeds everything (networks, tasks, sampling): the same "
                                      "seed gives the same numbers on CPU."),
     preset: Optional[str] = typer.Option(

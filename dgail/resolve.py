@@ -14,7 +14,7 @@ import dgail.methods as methods
 from dgail.methods import (build_config, default_demos, failed_demos_note,
                            default_demos_path, default_num_demos, demo_quality_defaults,
                            early_stop, few_demo_defaults, few_demos_below, get_method,
-                           preset_settings, resume_plan)
+                           preset_settings, resume_plan, SUCCESS_BONUS_EPOCHS)
 
 NOT_OPTIONS = ("method", "demos", "env", "out", "run_dir", "resume", "preset")
 """`dgail train`'s arguments that are not config options."""
@@ -153,6 +153,11 @@ def resolve_training(method: str = "dgail", demos: str | Path | None = None,
                     continue
             options[key] = value
             choose(f"{why} (docs/methods.md)")
+            if key == "success_reward" and epochs is None:
+                options["epochs"] = SUCCESS_BONUS_EPOCHS
+                choose(f"with the success bonus a run is on its plateau by epoch "
+                       f"{SUCCESS_BONUS_EPOCHS}: --epochs {SUCCESS_BONUS_EPOCHS} (--epochs N: "
+                       f"another length; docs/methods.md)")
         note = failed_demos_note(data, options.get("demo_failures") or "keep")
         if note:
             choose(note)

@@ -168,6 +168,7 @@ def test_expert_demonstrations_are_left_as_recorded(tmp_path):
     assert (plan.config.demo_failures, plan.config.demo_idle) == ("keep", "keep")
     assert plan.config.success_reward == 0.0  # trained as before: no success bonus
     assert not any("idle" in line or "miss their goal" in line for line in plan.choices)
+    assert resolve_training("dgail", path, seed=0).config.loop.epochs == 50  # its own length
 
 
 def test_a_few_failures_in_many_episodes_are_left_as_recorded(keyboard_file, monkeypatch):
@@ -371,6 +372,17 @@ def test_the_success_bonus_is_a_default_only_where_demonstrations_fail(keyboard_
     assert plan.config.success_reward == 0.0
     assert any("--compile do not combine with the success bonus" in line
                for line in plan.choices), plan.choices
+    # without --epochs such a run is SUCCESS_BONUS_EPOCHS long (said), still with its early stop;
+    # a user's length wins, and a file without the bonus keeps LoopConfig's 50
+    from dgail.methods import SUCCESS_BONUS_EPOCHS
+
+    plan = resolve_training("dgail", keyboard_file, seed=0)
+    assert plan.config.success_reward == 20.0
+    assert plan.config.loop.epochs == SUCCESS_BONUS_EPOCHS < 50
+    assert plan.config.loop.until_success == 0.95
+    assert any(f"--epochs {SUCCESS_BONUS_EPOCHS}" in line for line in plan.choices), plan.choices
+    assert resolve_training("dgail", keyboard_file, seed=0, success_reward=0.0).config.loop.epochs == 50
+    assert resolve_training("dgail", keyboard_file, seed=0, epochs=7).config.loop.epochs == 7
     from dgail.methods import demo_quality_defaults  # push only: no gain measured elsewhere
 
     demos = read_demos(keyboard_file)
