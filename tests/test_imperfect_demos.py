@@ -381,7 +381,8 @@ def test_the_success_bonus_is_a_default_only_where_demonstrations_fail(keyboard_
     assert plan.config.loop.epochs == SUCCESS_BONUS_EPOCHS < 50
     assert plan.config.loop.until_success == 0.95
     assert any(f"--epochs {SUCCESS_BONUS_EPOCHS}" in line for line in plan.choices), plan.choices
-    assert resolve_training("dgail", keyboard_file, seed=0, success_reward=0.0).config.loop.epochs == 50
+    assert resolve_training("dgail", keyboard_file, seed=0,
+                            success_reward=0.0).config.loop.epochs == 50
     assert resolve_training("dgail", keyboard_file, seed=0, epochs=7).config.loop.epochs == 7
     from dgail.methods import demo_quality_defaults  # push only: no gain measured elsewhere
 
