@@ -393,3 +393,19 @@ def test_the_success_bonus_is_a_default_only_where_demonstrations_fail(keyboard_
     for method in ("bc", "ddpgfd"):  # dgail's reward only
         assert "success_reward" not in to_dict(
             resolve_training(method, keyboard_file, epochs=1, seed=0).config)
+
+
+def test_the_train_help_states_the_success_bonus_defaults_as_the_code_has_them():
+    """The CLI keeps torch out of its import (its help is fast), so the help repeats the bonus's
+    defaults as text: they must be the constants dgail.methods applies."""
+    import typer.main
+
+    from dgail.methods import DEMO_QUALITY_DEFAULTS, FAILED_SHARE, SUCCESS_BONUS_EPOCHS
+    from dgail_cli.app import app
+
+    helps = {p.name: p.help for p in typer.main.get_command(app).commands["train"].params}
+    assert f"default 50 ({SUCCESS_BONUS_EPOCHS} where dgail adds the success bonus" \
+        in helps["epochs"]
+    weight = DEMO_QUALITY_DEFAULTS["dgail"]["success_reward"]
+    assert f"Default: {weight:g} on push where {100 * FAILED_SHARE:.0f} % of the" \
+        in helps["success_reward"]
