@@ -116,10 +116,6 @@ def train(
         "dgail: weight of a success bonus, a classifier of the demos' next states by their "
         "recorded per-step success, added to D's reward. Default: 20 on push where 5 % of the "
         "demonstrations or more miss their goal (it says so), else 0 (off).", "--success-reward"),
-    bc_demos: Optional[str] = _opt(
-        "dgail: the demonstrations its BC term and pretraining clone: 'successful' only the "
-        "episodes the file records as successful (D and the reward still see all), 'all' "
-        "(default) every one.", "--bc-demos"),
     demo_ratio: Optional[float] = _opt("Demo samples per exploration sample (1).", "--demo-ratio"),
     bc_weight: Optional[float] = _opt("Weight of a BC loss on demo rows (dgail 1000, ddpgfd 0).",
                                       "--bc-weight"),
@@ -196,7 +192,7 @@ TRAIN_PANELS = {
     "Demonstrations": ("demo_failures", "demo_idle", "demo_speed", "demo_rotate", "demo_relabel",
                        "demo_ratio", "val_demos"),
     "Method": ("zeta1", "zeta2", "zeta3", "bc_weight", "q_filter", "pretrain_steps",
-               "success_reward", "bc_demos", "noise",
+               "success_reward", "noise",
                "random_eps", "reward_form", "input_frame", "disc_lr", "disc_updates", "updates",
                "batch_size", "polyak", "norm_clip", "target_updates", "im_rows",
                "actor_on_demos", "her_k", "n_steps"),

@@ -107,12 +107,11 @@ DGAIL_OPTIONS = {
     "target_updates": "target_updates", "pretrain_steps": "pretrain_steps",
     "demo_relabel": "demo_relabel", "gen_relabel": "gen_relabel", "demo_rotate": "demo_rotate",
     "demo_failures": "demo_failures", "demo_idle": "demo_idle", "demo_speed": "demo_speed",
-    "success_reward": "success_reward", "bc_demos": "bc_demos",
+    "success_reward": "success_reward",
 }
 DDPG_GAIL_OPTIONS = {k: v for k, v in DGAIL_OPTIONS.items()
                      if k not in ("zeta2", "zeta3", "actor_on_demos", "action_loss_mean",
-                                  "bc_weight", "q_filter", "im_rows", "pretrain_steps",
-                                  "bc_demos")}
+                                  "bc_weight", "q_filter", "im_rows", "pretrain_steps")}
 HER_OPTIONS = {
     **LOOP_OPTIONS, **DDPG_OPTIONS, "updates": "updates_per_cycle", "batch_size": "batch_size",
     "noise": "noise_eps", "random_eps": "random_eps", "her_k": "her_k",

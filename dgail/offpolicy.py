@@ -155,12 +155,10 @@ def action_error(pi: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
     return (pi.float() - action).pow(2).sum(-1)
 
 
-def bc_term(weight: float, q_filter: bool, demo_rows: Callable[[], int],
-            demo_mask: Callable[[], torch.Tensor | None] = lambda: None) -> ActorTerm:
+def bc_term(weight: float, q_filter: bool, demo_rows: Callable[[], int]) -> ActorTerm:
     """Behaviour cloning on the batch's demonstration rows, its last `demo_rows()` rows (a slice:
     nothing waits for a GPU), optionally with the Q-filter of Nair et al. (2018):
-    weight * mean_demo ||mu(s) - a||^2 * [Q(s, a) > Q(s, mu(s))]. `demo_mask()`: None, or a 0/1
-    weight per demonstration row, the mean then taken over the rows it keeps."""
+    weight * mean_demo ||mu(s) - a||^2 * [Q(s, a) > Q(s, mu(s))]."""
 
     def term(agent: "DDPG", batch: Batch, pi: torch.Tensor):
         demo = slice(len(pi) - demo_rows(), None)
@@ -170,11 +168,7 @@ def bc_term(weight: float, q_filter: bool, demo_rows: Callable[[], int],
             with torch.no_grad():
                 x, a = batch["x"][demo], batch["action"][demo]
                 keep = (agent.critic(x, a) > agent.critic(x, pi[demo])).float()
-        mask = demo_mask()
-        if mask is None:
-            loss = weight * (error * keep).mean()
-        else:
-            loss = weight * (error * keep * mask).sum() / mask.sum().clamp_min(1.0)
+        loss = weight * (error * keep).mean()
         return loss, {"loss/bc": loss.detach(), "bc/q_filter_pass": keep.mean()}
 
     return term
@@ -307,14 +301,12 @@ class DDPG:
         metrics["loss/actor"] = actor_loss.detach()
         return metrics
 
-    def bc_step(self, batch: Batch, mask: torch.Tensor | None = None) -> torch.Tensor:
+    def bc_step(self, batch: Batch) -> torch.Tensor:
         """One actor step of plain behaviour cloning, mean ||mu(s) - a||^2 (pretraining on
-        demonstrations; no critic, no reward), over the rows a 0/1 `mask` keeps (None: all);
-        returns the loss, detached."""
+        demonstrations; no critic, no reward); returns the loss, detached."""
         with self.autocast():
             pi = self.actor(batch["x"])
-        error = action_error(pi, batch["action"])
-        loss = error.mean() if mask is None else (error * mask).sum() / mask.sum().clamp_min(1.0)
+        loss = action_error(pi, batch["action"]).mean()
         self.actor_opt.zero_grad(set_to_none=True)
         loss.backward()
         self.actor_opt.step()

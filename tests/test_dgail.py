@@ -173,8 +173,7 @@ def test_bc_pretraining_fits_the_demo_actions_before_epoch_0(tmp_path, demo_file
     trainer.loop = dataclasses.replace(trainer.loop, epochs=2)
     calls = []
     real = DDPG.bc_step
-    monkeypatch.setattr(DDPG, "bc_step", lambda self, batch, mask=None: calls.append(1) or
-                        real(self, batch, mask))
+    monkeypatch.setattr(DDPG, "bc_step", lambda self, batch: calls.append(1) or real(self, batch))
     trainer.train()
     rows = without_wall(metrics_rows(tmp_path / "loop"))
     assert len(calls) == 20

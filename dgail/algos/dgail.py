@@ -19,7 +19,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-import numpy as np
 import torch
 
 from dgail.configs import check_probability
@@ -36,7 +35,6 @@ REWARD_ACTIONS = ("policy", "stored")
 DISC_GEN_ACTIONS = ("stored", "policy", "demo-states")
 IM_ROWS = ("all", "demos", "exploration")
 MINIBATCH_PER = ("iteration", "cycle")
-BC_DEMOS = ("all", "successful")
 ACTION_MEANS = ("policy", "stored")
 
 
@@ -129,10 +127,6 @@ class DGAILConfig:
     """Beyond the paper: weight lambda of a learned success bonus, r = r_D + lambda * C(s'|g),
     C a classifier of the demonstrations' next states by their recorded per-step success
     (dgail.success), so that reaching the goal sooner than the demonstrator pays. 0 = off."""
-    bc_demos: str = "all"
-    """Beyond the paper: the demonstrations the BC term and pretraining clone, 'successful' =
-    only the episodes the file records as successful (D, the critic and the success bonus still
-    learn from all); 'all' = every episode."""
     num_demos: int | None = None
     """Use only the first N demonstration episodes (None: all)."""
     demos: str | None = None
@@ -165,8 +159,6 @@ class DGAILConfig:
         check_probability("gen_relabel", self.gen_relabel)
         check_rotation(self.demo_rotate)
         check_demo_handling(self.demo_failures, self.demo_idle, self.demo_speed)
-        if self.bc_demos not in BC_DEMOS:
-            raise DgailError(f"bc_demos must be one of {BC_DEMOS}, not {self.bc_demos!r}")
         if self.success_reward > 0 and self.demo_relabel > 0:
             raise DgailError("success_reward learns from the demonstrations' recorded success, "
                              "which a relabelled goal does not have: set demo_relabel to 0")
@@ -197,17 +189,7 @@ class DGAIL(Trainer):
                 raise DgailError("bc_weight needs the actor loss on demonstration rows "
                                  "(actor_on_demos)")
             self.actor_terms.append(bc_term(config.bc_weight, config.bc_q_filter,
-                                            demo_rows=lambda: self.demo_rows,
-                                            demo_mask=lambda: self.demo_mask))
-        # the episodes the BC term and pretraining clone (bc_demos), one 0/1 per episode
-        self.bc_episodes, self.demo_mask = None, None
-        if config.bc_demos == "successful":
-            recorded = np.asarray(demos.success[:len(self.demo_buffer)], np.float32)
-            if not recorded.any():
-                raise DgailError(f"{demos.path}: --bc-demos successful clones the episodes the "
-                                 f"file records as successful, and none of the "
-                                 f"{len(recorded)} used is: use --bc-demos all")
-            self.bc_episodes = recorded
+                                            demo_rows=lambda: self.demo_rows))
         self.success = None
         if config.success_reward > 0:
             share = float(self.demo_is_success.mean())
@@ -221,9 +203,8 @@ class DGAIL(Trainer):
                                              device=self.agent.device)
         self.compiled = None
         if self.loop.ddpg.compile_updates:
-            if self.success is not None or self.bc_episodes is not None:
-                raise DgailError("--compile does not support --success-reward or --bc-demos "
-                                 "successful: drop one")
+            if self.success is not None:
+                raise DgailError("--compile does not support --success-reward: drop one")
             from dgail.fused import CompiledDGAIL
 
             self.compiled = CompiledDGAIL(self)
@@ -263,9 +244,6 @@ class DGAIL(Trainer):
             labels = demo_success_labels(self.demo_is_success, gathered["episode_index"],
                                          gathered["t"])
             demo["success"] = torch.as_tensor(labels, device=self.agent.device)
-        if self.bc_episodes is not None:  # which rows the BC term clones
-            demo["bc_mask"] = torch.as_tensor(self.bc_episodes[gathered["episode_index"]],
-                                              device=self.agent.device)
         demo = split_batch(demo, n)
         return list(zip(gen, demo))
 
@@ -311,7 +289,7 @@ class DGAIL(Trainer):
             metrics.update(self.success.update(demo["x_next"], demo["success"],
                                                agent.autocast()))
         batch = self.joined(gen, demo)
-        self.demo_rows, self.demo_mask = len(demo["x"]), demo.get("bc_mask")
+        self.demo_rows = len(demo["x"])
         # 2. the critic, eqs. (13)-(15), on both halves: r = D(s|g, mu(s|g)) from the current
         #    D, never stored (or D(s|g, a) of the replayed pair)
         pi = agent.policy_actions(batch)
@@ -357,11 +335,9 @@ class DGAIL(Trainer):
         losses = []
         for step in range(1, steps + 1):
             self.governor.poll()
-            gathered = self.gather_demos(self.demo_buffer.draw(
-                self.config.batch_size, self.rng, self.config.demo_relabel))
-            mask = None if self.bc_episodes is None else torch.as_tensor(
-                self.bc_episodes[gathered["episode_index"]], device=self.agent.device)
-            losses.append(self.agent.bc_step(self.agent.to_batch(gathered), mask))
+            demo = self.agent.to_batch(self.gather_demos(self.demo_buffer.draw(
+                self.config.batch_size, self.rng, self.config.demo_relabel)))
+            losses.append(self.agent.bc_step(demo))
             if step % 250 == 0 or step == steps:
                 callbacks.on_pretrain(step, steps)
         self.agent.sync_targets()
