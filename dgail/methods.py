@@ -241,7 +241,8 @@ SUCCESS_BONUS_EPOCHS = 20
 """`dgail train`'s length where it adds the success bonus by default and no --epochs is given
 (instead of the 50 of LoopConfig; the early stop at DEFAULT_UNTIL_SUCCESS stays): those runs are on
 their plateau by then: from the keyboard-style demonstrator's 100 push episodes the last checkpoint
-held 90.8 % after 20 epochs and 89.0 % after 40 (seed 0; seed 1 90.4 % after 20), where 50 epochs
+held 90.8 % after 20 epochs and 89.0 % after 40 (seed 0; seed 1 90.4 % after 20), from the weaker
+expert's 63.8 / 68.2 % after 20 and 62.8 / 68.0 % after 40 (seeds 0 / 1), where 50 epochs
 take 45-60 minutes on a 2-core CPU (docs/results/exp5-demo-quality, section 7.5)."""
 FAILED_SHARE = 0.05
 """Add the success bonus (or relabel failed demonstrations, where DEMO_QUALITY_DEFAULTS names a
