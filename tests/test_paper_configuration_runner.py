@@ -6,6 +6,8 @@ import json
 import sys
 from pathlib import Path
 
+import pytest
+
 from helpers import ROOT
 
 spec = importlib.util.spec_from_file_location(
@@ -108,3 +110,30 @@ def test_the_repository_copy_counts_and_is_never_shortened(tmp_path, monkeypatch
     fake_run(tmp_path / "later", seed3.name, 40)
     runner.sync(tmp_path / "later", dest)
     assert runner.epochs_done(dest / seed3.name) == 40
+
+
+def test_records_of_another_checkout_count_as_done(tmp_path, monkeypatch, capsys):
+    """Run from a worktree at an older commit, `--records` points the runner at the main
+    checkout's records: a run committed there since is done, not started again."""
+    monkeypatch.setattr(runner, "DEST", tmp_path / "worktree-copy")
+    records = tmp_path / "main-records"
+    name = runner.runs()[0].name
+    fake_run(tmp_path / "kept", name, 100,
+             ["heldout-last-n500-s0.json", "heldout-last-n500-s1.json"])
+    (tmp_path / "kept" / "runs").rename(records)
+    (records / name / "policy.safetensors").write_bytes(b"")
+    root = tmp_path / "root"
+    root.mkdir()
+    monkeypatch.setattr(sys, "argv", ["runner.py", str(root), "status"])
+    runner.main()
+    assert next(l for l in capsys.readouterr().out.splitlines() if l.startswith(name)).split()[1] \
+        == "to"  # "to do": the worktree's own copy does not have it
+    monkeypatch.setattr(sys, "argv", ["runner.py", "--records", str(records), str(root), "status"])
+    runner.main()
+    line = next(l for l in capsys.readouterr().out.splitlines() if l.startswith(name))
+    assert line.split()[1:3] == ["done", "100/100"]
+    monkeypatch.setattr(sys, "argv", ["runner.py", "--records", str(tmp_path / "none"), str(root),
+                                      "status"])
+    with pytest.raises(SystemExit) as exit_:
+        runner.main()
+    assert exit_.value.code == 2 and "not a directory" in capsys.readouterr().err

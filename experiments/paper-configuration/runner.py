@@ -9,12 +9,17 @@ experiments at its configuration"): every run, in the order they are worth runni
     python runner.py ROOT sync [--dest DIR]   # copy config.json, metrics.csv, eval/ and the
                                               # finished policies into the repository
     python runner.py ROOT table [GROUP]       # a markdown row per run (default group 1-seeds)
+    python runner.py --records DIR ROOT ...   # read (and sync into) the committed records in DIR
 
 ROOT/demos/ holds the demonstrations (recorded on first use), ROOT/runs/<name>/ the runs. Each
 step skips what is done and resumes what was interrupted (`dgail train --resume`), so rerunning
 the same command continues. A run is claimed by a lock file while an invocation works on it.
 dgail is called as `python -m dgail` with this interpreter: set PYTHONPATH to a worktree at a
 fixed commit to run that commit's code. One torch thread per process (OMP_NUM_THREADS=1).
+A run finished in the committed records (docs/results/paper-configuration/<name>, where `sync`
+copies) is done wherever ROOT is; run from such a worktree, pass `--records` with the main
+checkout's docs/results/paper-configuration, so that runs committed since the worktree's
+commit count as done there too.
 """
 
 from __future__ import annotations
@@ -336,17 +341,25 @@ def table_rows(root: Path, group: str) -> list[str]:
 
 
 def main() -> None:
+    global DEST
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--records", type=Path, default=None,
+                        help=f"the committed records (default {DEST}): a run finished there is "
+                             f"done; `sync` copies into it unless --dest says otherwise")
     parser.add_argument("root", type=Path)
     sub = parser.add_subparsers(dest="what", required=True)
     sub.add_parser("status")
     run = sub.add_parser("run")
     run.add_argument("names", nargs="*")
     s = sub.add_parser("sync")
-    s.add_argument("--dest", type=Path, default=DEST)
+    s.add_argument("--dest", type=Path, default=None)
     t = sub.add_parser("table")
     t.add_argument("group", nargs="?", default="1-seeds")
     args = parser.parse_args()
+    if args.records is not None:
+        if not args.records.is_dir():
+            parser.error(f"--records {args.records}: not a directory")
+        DEST = args.records.expanduser().resolve()
     root = args.root.expanduser().resolve()
     if args.what == "status":
         show_status(root)
@@ -355,7 +368,7 @@ def main() -> None:
     elif args.what == "table":
         print("\n".join(table_rows(root, args.group)))
     else:
-        sync(root, args.dest)
+        sync(root, args.dest or DEST)
 
 
 if __name__ == "__main__":
