@@ -126,8 +126,8 @@ def test_records_of_another_checkout_count_as_done(tmp_path, monkeypatch, capsys
     root.mkdir()
     monkeypatch.setattr(sys, "argv", ["runner.py", str(root), "status"])
     runner.main()
-    assert next(l for l in capsys.readouterr().out.splitlines() if l.startswith(name)).split()[1] \
-        == "to"  # "to do": the worktree's own copy does not have it
+    line = next(l for l in capsys.readouterr().out.splitlines() if l.startswith(name))
+    assert line.split()[1:3] == ["to", "do"]  # the worktree's own copy does not have it
     monkeypatch.setattr(sys, "argv", ["runner.py", "--records", str(records), str(root), "status"])
     runner.main()
     line = next(l for l in capsys.readouterr().out.splitlines() if l.startswith(name))

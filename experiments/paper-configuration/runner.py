@@ -357,9 +357,10 @@ def main() -> None:
     t.add_argument("group", nargs="?", default="1-seeds")
     args = parser.parse_args()
     if args.records is not None:
-        if not args.records.is_dir():
+        records = args.records.expanduser().resolve()
+        if not records.is_dir():
             parser.error(f"--records {args.records}: not a directory")
-        DEST = args.records.expanduser().resolve()
+        DEST = records
     root = args.root.expanduser().resolve()
     if args.what == "status":
         show_status(root)
