@@ -55,7 +55,6 @@ class Run:
     seed: int
     epochs: int
     options: list[str] = field(default_factory=list)
-    stage_epochs: int | None = None  # run to this many first (group 3: 50, then 100)
     heldout_seeds: tuple[int, ...] = (0,)
     mse: bool = False
 
@@ -77,33 +76,47 @@ class Run:
         return args
 
 
+ZETAS = [(20, 1.0), (0, 1.0)] + [(z2, 1.0) for z2 in (50, 10, 5, 1, 0.5)] + [
+    (20, z3) for z3 in (10, 5, 0.5, 0)]
+"""Tables 1-2's cells (zeta2, zeta3): the base cell (20, 1) first (it reruns seed 0 of section 9,
+a reproducibility check), then zeta2 = 0 (the paper's claim that it fails), then the rest."""
+
+
 def runs() -> list[Run]:
-    """Every run of the issue, in order: 1. seeds 2-3 of paper-plus; 2. Experiment I's other
-    methods; 3. Tables 1-2 (to 50 epochs, then 100); 4. Figs 6-7's remaining seeds."""
+    """Every run, in the order they are worth running: 3. Tables 1-2 (push, then pick-and-place),
+    2. Fig. 4's other methods, 1. seed 3 of pick-and-place, 4. Figs 6-7's remaining seeds.
+    Each run fits one machine's life (at most 50 epochs of dgail); the runs finished at 100
+    epochs stay listed at 100."""
     out = []
+    for task in TASKS:  # 3. Tables 1-2: the zeta ablation, 50 epochs (the paper: 100)
+        for z2, z3 in ZETAS:
+            out.append(Run(f"dgail-{task}-paper-plus-z2-{z2:g}-z3-{z3:g}-s0", "3-zeta", "dgail",
+                           task, "paper-plus", 0, 50, ["--zeta2", f"{z2:g}", "--zeta3", f"{z3:g}"],
+                           mse=True))
+    # 2. Fig. 4 at the paper's configuration: the runs finished at 100 epochs, then the rest
+    out.append(Run("ddpgfd-push-paper-s0", "2-methods", "ddpgfd", "push", "paper", 0, 100))
+    out.append(Run("sgail-push-paper-s0", "2-methods", "sgail", "push", "paper", 0, 100))
+    out.append(Run("sgail-pick-and-place-paper-s0", "2-methods", "sgail", "pick-and-place",
+                   "paper", 0, 100))
+    out.append(Run("ddpgfd-pick-and-place-paper-s0", "2-methods", "ddpgfd", "pick-and-place",
+                   "paper", 0, 100))
+    for task in TASKS:
+        out.append(Run(f"ddpg-gail-{task}-paper-s0", "2-methods", "ddpg-gail", task, "paper", 0,
+                       50))
     for seed in (2, 3):  # 1. the out-of-sample seeds of paper-plus, also on a fresh task set
         for task in TASKS:
+            epochs = 50 if (task, seed) == ("pick-and-place", 3) else 100
             out.append(Run(f"dgail-{task}-paper-plus-s{seed}", "1-seeds", "dgail", task,
-                           "paper-plus", seed, 100, heldout_seeds=(0, 1)))
-    for task in TASKS:  # 2. Experiment I at the paper's configuration
-        for method in ("ddpgfd", "sgail", "ddpg-gail"):
-            out.append(Run(f"{method}-{task}-paper-s0", "2-methods", method, task, "paper", 0,
-                           100))
-        # ddpg-gail is DGAIL's family: the departures of paper-plus that apply to it
+                           "paper-plus", seed, epochs, heldout_seeds=(0, 1)))
+    for task in TASKS:  # ddpg-gail is DGAIL's family: the departures of paper-plus that apply
         out.append(Run(f"ddpg-gail-{task}-paper-departures-s0", "2-methods", "ddpg-gail", task,
-                       "paper", 0, 100, ["--input-frame", "relative", "--num-demos", "10000",
-                                         "--reward-form", "logit", "--noise", "0.1"]))
-    zetas = [(z2, 1.0) for z2 in (50, 10, 5, 1, 0.5, 0)] + [(20, z3) for z3 in (10, 5, 0.5, 0)]
-    for task in TASKS:  # 3. Tables 1-2: the zeta ablation
-        for z2, z3 in zetas:
-            out.append(Run(f"dgail-{task}-paper-plus-z2-{z2:g}-z3-{z3:g}-s0", "3-zeta", "dgail",
-                           task, "paper-plus", 0, 100, ["--zeta2", f"{z2:g}", "--zeta3", f"{z3:g}"],
-                           stage_epochs=50, mse=True))
+                       "paper", 0, 50, ["--input-frame", "relative", "--num-demos", "10000",
+                                        "--reward-form", "logit", "--noise", "0.1"]))
     for seed in (1, 2, 3):  # 4. Figs 6-7's remaining seeds
         for task in TASKS:
             for method in ("ddpg-gail", "ddpg-her"):
                 out.append(Run(f"{method}-{task}-paper-s{seed}", "4-seeds", method, task,
-                               "paper", seed, 100))
+                               "paper", seed, 50))
     return out
 
 
@@ -133,16 +146,6 @@ def evals_needed(run: Run, run_dir: Path) -> list[Path]:
     return files
 
 
-def stage(run: Run, root: Path, all_runs: list[Run]) -> int:
-    """Group 3 runs go to stage_epochs first: all of them, before any goes on to 100."""
-    if run.stage_epochs is None:
-        return run.epochs
-    peers = [r for r in all_runs if r.group == run.group]
-    if all(epochs_done(source_of(r, root)) >= r.stage_epochs for r in peers):
-        return run.epochs
-    return run.stage_epochs
-
-
 def finished_in(run: Run, run_dir: Path) -> bool:
     """Whether run_dir holds the whole of `run`: every epoch, its evals and its policy."""
     return (epochs_done(run_dir) >= run.epochs and (run_dir / "policy.safetensors").exists()
@@ -163,7 +166,7 @@ def status_of(run: Run, root: Path, all_runs: list[Run]) -> tuple[str, int, int]
     if finished_in(run, DEST / run.name):
         return "done", run.epochs, run.epochs
     run_dir = root / "runs" / run.name
-    done, want = epochs_done(run_dir), stage(run, root, all_runs)
+    done, want = epochs_done(run_dir), run.epochs
     if done >= run.epochs and all(p.exists() for p in evals_needed(run, run_dir)):
         return "done", done, run.epochs
     if done == 0 and not (run_dir / "config.json").exists():
@@ -192,7 +195,7 @@ def record(root: Path, file: str) -> Path:
 
 def do_run(run: Run, root: Path, all_runs: list[Run]) -> None:
     run_dir = root / "runs" / run.name
-    want = stage(run, root, all_runs)
+    want = run.epochs
     demos = record(root, run.demos) if run.demos else None
     if not (run_dir / "config.json").exists():
         dgail("train", *run.train_args(want), *(["--demos", str(demos)] if demos else []),
