@@ -1,9 +1,11 @@
 """The runner of the paper's experiments at its configuration: which runs it lists, what it
-counts as done, partial or to do, and the 50-epoch stage of the zeta ablation."""
+counts as done, partial or to do, how it plans by the clock, and what input it refuses."""
 
 import importlib.util
 import json
+import subprocess
 import sys
+from datetime import datetime
 from pathlib import Path
 
 import pytest
@@ -29,11 +31,15 @@ def fake_run(root: Path, name: str, epochs: int, evals=()):
 def test_the_issue_runs_in_order():
     runs = runner.runs()
     names = [r.name for r in runs]
-    assert len(names) == len(set(names)) == 44
-    assert [r.group for r in runs][:4] == ["1-seeds"] * 4
+    assert len(names) == len(set(names)) == 46
     zeta = [r for r in runs if r.group == "3-zeta"]
-    assert len(zeta) == 20 and all(r.mse and r.stage_epochs == 50 for r in zeta)
-    z = next(r for r in zeta if r.name == "dgail-push-paper-plus-z2-0-z3-1-s0")
+    assert runs[:22] == zeta  # Tables 1-2 first, push then pick-and-place
+    assert all(r.mse and r.epochs == 50 for r in zeta)
+    assert [r.name for r in zeta[:2]] == ["dgail-push-paper-plus-z2-20-z3-1-s0",  # the base cell
+                                         "dgail-push-paper-plus-z2-0-z3-1-s0"]
+    assert {r.task for r in zeta[:11]} == {"push"} and {r.task for r in zeta[11:]} == {
+        "pick-and-place"}
+    z = zeta[1]
     args = z.train_args(50)
     assert args[args.index("--zeta2") + 1] == "0" and args[args.index("--epochs") + 1] == "50"
     assert z.demos == "push-clean-n10000-s0.h5"
@@ -41,12 +47,16 @@ def test_the_issue_runs_in_order():
     assert "--compile" not in sgail.train_args(100) and sgail.demos.endswith("n1000-s0.h5")
     her = next(r for r in runs if r.method == "ddpg-her")
     assert her.demos is None
+    # every run not already finished at 100 epochs fits one machine's life: dgail at most 50
+    assert all(r.epochs <= 50 for r in runs if r.method in ("dgail", "ddpg-gail")
+               and r.name not in ("dgail-push-paper-plus-s2", "dgail-push-paper-plus-s3",
+                                  "dgail-pick-and-place-paper-plus-s2"))
 
 
-def test_status_done_partial_todo_and_the_zeta_stage(tmp_path, monkeypatch):
+def test_status_done_partial_todo(tmp_path, monkeypatch):
     monkeypatch.setattr(runner, "DEST", tmp_path / "repository-copy")
     runs = runner.runs()
-    seed2 = runs[0]
+    seed2 = next(r for r in runs if r.name == "dgail-push-paper-plus-s2")
     fake_run(tmp_path, seed2.name, 100, ["heldout-last-n500-s0.json"])
     # trained, one of its two held-out evaluations missing: still work to do
     assert runner.status_of(seed2, tmp_path, runs)[0] == "partial"
@@ -54,12 +64,103 @@ def test_status_done_partial_todo_and_the_zeta_stage(tmp_path, monkeypatch):
     assert runner.status_of(seed2, tmp_path, runs) == ("done", 100, 100)
     zeta = [r for r in runs if r.group == "3-zeta"]
     assert runner.status_of(zeta[0], tmp_path, runs) == ("to do", 0, 50)
-    for r in zeta[:-1]:
-        fake_run(tmp_path, r.name, 50)
-    assert runner.stage(zeta[0], tmp_path, runs) == 50  # one of the group is not at 50 yet
-    fake_run(tmp_path, zeta[-1].name, 50)
-    assert runner.stage(zeta[0], tmp_path, runs) == 100  # all at 50: on to 100
+    fake_run(tmp_path, zeta[0].name, 20)
+    assert runner.status_of(zeta[0], tmp_path, runs) == ("partial", 20, 50)
     assert runner.epoch_seconds(tmp_path / "runs" / zeta[0].name) == 60.0
+
+
+def test_the_epoch_time_is_the_median_step(tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    wall = [100, 160, 220, 2000, 2060, 2120]  # a half-hour pause after the third epoch
+    (run / "metrics.csv").write_text("epoch,time/wall_s\n" + "".join(
+        f"{i},{w}\n" for i, w in enumerate(wall)))
+    assert runner.epoch_seconds(run) == 60
+
+
+def test_a_run_starts_only_if_it_finishes_before_the_deadline(tmp_path, monkeypatch, capsys):
+    """Planned at this machine's measured epoch time: a run of 50 epochs of 60 s (plus its
+    evaluations) is not started with an hour left, and is with two."""
+    monkeypatch.setattr(runner, "DEST", tmp_path / "repository-copy")
+    runs = runner.runs()
+    base = runs[0]
+    fake_run(tmp_path, runs[1].name, 10)  # measured here: 60 s per dgail epoch
+    (tmp_path / "demos").mkdir()
+    (tmp_path / "demos" / base.demos).write_bytes(b"")
+    measured = runner.measured_seconds(tmp_path, runs)
+    assert measured == {"dgail": 60.0}
+    assert runner.seconds_needed(base, tmp_path, measured) == 50 * 60 + runner.EVAL_SECONDS
+    # another method, not measured here, is scaled by how this machine compares
+    her = next(r for r in runs if r.method == "ddpg-her")
+    assert runner.planned_epoch_seconds(her, tmp_path, measured) == pytest.approx(
+        runner.SEC_PER_EPOCH["ddpg-her"] * 60 / runner.SEC_PER_EPOCH["dgail"])
+    calls = []
+    monkeypatch.setattr(runner, "do_run", lambda run, root, everything: calls.append(run.name))
+    now = datetime.now()
+    runner.run_all(tmp_path, [base.name], runner.parse_deadline(None, 1.0, now))
+    assert calls == [] and f"not started: {base.name} needs ~1.1 h here" in capsys.readouterr().out
+    runner.run_all(tmp_path, [base.name], runner.parse_deadline(None, 2.0, now))
+    assert calls == [base.name]
+
+
+def test_deadlines(monkeypatch):
+    now = datetime(2026, 12, 25, 9, 0)
+    assert runner.parse_deadline("10:30", None, now) == datetime(2026, 12, 25, 10, 30)
+    assert runner.parse_deadline("2026-12-26T01:00", None, now) == datetime(2026, 12, 26, 1, 0)
+    assert runner.parse_deadline(None, 1.5, now) == datetime(2026, 12, 25, 10, 30)
+    assert runner.parse_deadline(None, None, now) is None
+    for until, hours, says in [("08:59", None, "in the past"), ("9h", None, "expected HH:MM"),
+                               (None, 0, "more than 0"), ("10:00", 1.0, "not both")]:
+        with pytest.raises(ValueError, match=says):
+            runner.parse_deadline(until, hours, now)
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["run", "--until", "2020-01-01T00:00"], "in the past"),
+    (["run", "no-such-run"], "unknown run(s): no-such-run"),
+    (["run", "--hours", "-1"], "more than 0"),
+])
+def test_bad_input_exits_2_before_anything_runs(tmp_path, monkeypatch, capsys, argv, says):
+    monkeypatch.setattr(runner, "run_all", lambda *a, **k: pytest.fail("ran"))
+    monkeypatch.setattr(sys, "argv", ["runner.py", str(tmp_path), *argv])
+    with pytest.raises(SystemExit) as exit_:
+        runner.main()
+    assert exit_.value.code == 2 and says in capsys.readouterr().err
+
+
+def test_a_root_that_is_a_file_is_refused(tmp_path, capsys):
+    root = tmp_path / "root"
+    root.write_text("not a directory")
+    result = subprocess.run([sys.executable, str(runner.__file__), str(root), "run"],
+                            capture_output=True, text=True)
+    assert result.returncode == 2 and "a file, not a directory" in result.stderr
+    assert root.read_text() == "not a directory"
+
+
+def test_a_finished_run_is_synced_and_committed_alone(tmp_path, monkeypatch):
+    """`run --commit`: the finished run's record is copied into the records' checkout and
+    committed there by itself; a change staged beside it stays staged, not committed."""
+    repo = tmp_path / "repo"
+    dest = repo / "records"
+    dest.mkdir(parents=True)
+    git = lambda *a: subprocess.run(["git", *a], cwd=repo, check=True, capture_output=True,
+                                    text=True).stdout
+    git("init", "-q")
+    git("config", "user.email", "t@t")
+    git("config", "user.name", "t")
+    (repo / "other.txt").write_text("work in progress")
+    git("add", "other.txt")
+    monkeypatch.setattr(runner, "DEST", dest)
+    base = runner.runs()[0]
+    fake_run(tmp_path, base.name, 50, ["heldout-last-n500-s0.json",
+                                       f"mse-{base.demos.removesuffix('.h5')}-n500-last.json"])
+    (tmp_path / "runs" / base.name / "policy.safetensors").write_bytes(b"weights")
+    runner.sync(tmp_path, dest, [base.name], commit=True)
+    assert (dest / base.name / "policy.safetensors").read_bytes() == b"weights"
+    committed = git("show", "--name-only", "--format=%s", "HEAD").split()
+    assert f"records/{base.name}/metrics.csv" in committed and "other.txt" not in committed
+    assert "finished" in git("log", "-1", "--format=%s")
+    assert "A  other.txt" in git("status", "--short")
 
 
 def test_the_epoch_the_ewma_stays_above_95_from():
@@ -71,7 +172,7 @@ def test_the_epoch_the_ewma_stays_above_95_from():
 def test_the_table_says_never_for_a_finished_run_below_95(tmp_path, monkeypatch):
     monkeypatch.setattr(runner, "DEST", tmp_path / "repository-copy")
     runs = runner.runs()
-    seed2 = runs[0]
+    seed2 = next(r for r in runs if r.name == "dgail-push-paper-plus-s2")
     run = tmp_path / "runs" / seed2.name
     (run / "eval").mkdir(parents=True)
     ewma = [0.5 + 0.004 * i for i in range(100)]
@@ -93,7 +194,8 @@ def test_the_repository_copy_counts_and_is_never_shortened(tmp_path, monkeypatch
     dest = tmp_path / "repository-copy"
     monkeypatch.setattr(runner, "DEST", dest)
     runs = runner.runs()
-    seed2, seed3 = runs[0], runs[2]
+    seed2 = next(r for r in runs if r.name == "dgail-push-paper-plus-s2")
+    seed3 = next(r for r in runs if r.name == "dgail-pick-and-place-paper-plus-s3")
     fake_run(dest.parent / "kept", seed2.name, 100,
              ["heldout-last-n500-s0.json", "heldout-last-n500-s1.json"])
     (dest.parent / "kept" / "runs").rename(dest)
@@ -117,7 +219,7 @@ def test_records_of_another_checkout_count_as_done(tmp_path, monkeypatch, capsys
     checkout's records: a run committed there since is done, not started again."""
     monkeypatch.setattr(runner, "DEST", tmp_path / "worktree-copy")
     records = tmp_path / "main-records"
-    name = runner.runs()[0].name
+    name = "dgail-push-paper-plus-s2"
     fake_run(tmp_path / "kept", name, 100,
              ["heldout-last-n500-s0.json", "heldout-last-n500-s1.json"])
     (tmp_path / "kept" / "runs").rename(records)

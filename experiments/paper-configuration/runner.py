@@ -6,6 +6,9 @@ experiments at its configuration"): every run, in the order they are worth runni
                                               # start it twice for two cores: each takes the
                                               # next run the other has not claimed
     python runner.py ROOT run NAME [NAME ...] # these runs only
+    python runner.py ROOT run --until HH:MM   # (or --hours H) start a run only if it can
+                                              # finish, evaluated, before then
+    python runner.py ROOT run --commit ...    # also `git commit` each finished run's record
     python runner.py ROOT sync [--dest DIR]   # copy config.json, metrics.csv, eval/ and the
                                               # finished policies into the repository
     python runner.py ROOT table [GROUP]       # a markdown row per run (default group 1-seeds)
@@ -31,6 +34,8 @@ import os
 import shutil
 import subprocess
 import sys
+import time
+from datetime import datetime, timedelta
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -38,6 +43,13 @@ REPO = Path(__file__).resolve().parents[2]
 DEST = REPO / "docs" / "results" / "paper-configuration"
 COMMON = ["--workers", "0", "--snapshot-every", "10"]
 TASKS = {"push": "push", "pick-and-place": "pnp"}
+EVAL_SECONDS = 900
+"""Seconds budgeted for a run's evaluations after its last epoch: one or two held-out
+evaluations of 500 tasks, `--mse` on 500 more, the export's 100 (one core each)."""
+UNMEASURED_MARGIN = 1.85
+"""How much slower than SEC_PER_EPOCH a method is planned while nothing has been measured on
+this machine: 175 s / 95 s, the slowest paper-plus epoch seen on these VMs against the figure
+below."""
 SEC_PER_EPOCH = {"dgail": 95, "ddpg-gail": 95, "ddpgfd": 60, "ddpg-her": 55, "sgail": 60}
 """Seconds per epoch of a method with no epoch measured here yet, two runs sharing a 2-core AMD
 EPYC: dgail 94 (the compiled paper-plus push run, docs/results/paper-preset/readings), ddpg-her
@@ -130,13 +142,14 @@ def epochs_done(run_dir: Path) -> int:
 
 
 def epoch_seconds(run_dir: Path) -> float | None:
+    """The median seconds between consecutive epochs of a run's metrics.csv (a pause or a
+    compile start-up is one outlier, not a shift of the mean); None before two epochs."""
     path = run_dir / "metrics.csv"
     if not path.exists():
         return None
-    rows = list(csv.DictReader(path.open()))
-    if len(rows) < 2:
-        return None
-    return (float(rows[-1]["time/wall_s"]) - float(rows[0]["time/wall_s"])) / (len(rows) - 1)
+    wall = [float(r["time/wall_s"]) for r in csv.DictReader(path.open())]
+    steps = sorted(b - a for a, b in zip(wall, wall[1:]))
+    return steps[len(steps) // 2] if steps else None
 
 
 def evals_needed(run: Run, run_dir: Path) -> list[Path]:
@@ -183,13 +196,24 @@ def dgail(*args: str) -> None:
 
 
 def record(root: Path, file: str) -> Path:
+    """ROOT/demos/<file>, recorded (with the recorder's two worker processes) unless it is
+    there; one invocation records a file while any other waits for it."""
     path = root / "demos" / file
-    if not path.exists():
-        task = next(t for t, short in TASKS.items() if file.startswith(short + "-"))
-        n = file.split("-n")[1].split("-")[0]
-        path.parent.mkdir(parents=True, exist_ok=True)
-        resume = ["--resume"] if path.with_name(path.name + ".parts").exists() else []
-        dgail("demos", "record", "--env", task, "--n", n, "--seed", "0", "--out", str(path), *resume)
+    while not path.exists():
+        lock = claim(root, f"demos-{file}")
+        if lock is None:  # another invocation is recording it
+            time.sleep(5)
+            continue
+        try:
+            if not path.exists():
+                task = next(t for t, short in TASKS.items() if file.startswith(short + "-"))
+                n = file.split("-n")[1].split("-")[0]
+                path.parent.mkdir(parents=True, exist_ok=True)
+                resume = ["--resume"] if path.with_name(path.name + ".parts").exists() else []
+                dgail("demos", "record", "--env", task, "--n", n, "--seed", "0", "--out",
+                      str(path), *resume)
+        finally:
+            lock.unlink(missing_ok=True)
     return path
 
 
@@ -216,9 +240,10 @@ def do_run(run: Run, root: Path, all_runs: list[Run]) -> None:
         dgail("export", str(run_dir), str(policy), "--checkpoint", "last", "--episodes", "100")
 
 
-def claim(root: Path, run: Run) -> Path | None:
-    """A lock file for `run`, or None if another invocation holds it (its process alive)."""
-    lock = root / "locks" / f"{run.name}.lock"
+def claim(root: Path, name: str) -> Path | None:
+    """A lock file for `name` (a run's, or a demonstration file's), or None if another
+    invocation holds it (its process alive)."""
+    lock = root / "locks" / f"{name}.lock"
     lock.parent.mkdir(parents=True, exist_ok=True)
     try:
         fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
@@ -229,34 +254,114 @@ def claim(root: Path, run: Run) -> Path | None:
             return None  # alive: someone else's
         except (ValueError, ProcessLookupError, PermissionError):
             lock.unlink(missing_ok=True)  # a dead invocation's: take it over
-            return claim(root, run)
+            return claim(root, name)
     os.write(fd, str(os.getpid()).encode())
     os.close(fd)
     return lock
 
 
-def run_all(root: Path, names: list[str]) -> None:
+# ---------------------------------------------------------------------- planning by the clock
+def measured_seconds(root: Path, everything: list[Run]) -> dict[str, float]:
+    """Per method, the mean epoch time of its runs under ROOT (this machine's)."""
+    out: dict[str, list[float]] = {}
+    for r in everything:
+        sec = epoch_seconds(root / "runs" / r.name)
+        if sec:
+            out.setdefault(r.method, []).append(sec)
+    return {m: sum(v) / len(v) for m, v in out.items()}
+
+
+def planned_epoch_seconds(run: Run, root: Path, measured: dict[str, float]) -> float:
+    """The run's own epoch time here; else its method's here; else the table's figure scaled by
+    how this machine compares with it on the methods measured; else the table's with a margin."""
+    own = epoch_seconds(root / "runs" / run.name)
+    if own:
+        return own
+    if run.method in measured:
+        return measured[run.method]
+    if measured:
+        scale = sum(measured[m] / SEC_PER_EPOCH[m] for m in measured) / len(measured)
+        return SEC_PER_EPOCH[run.method] * scale
+    return SEC_PER_EPOCH[run.method] * UNMEASURED_MARGIN
+
+
+def seconds_needed(run: Run, root: Path, measured: dict[str, float]) -> float:
+    """Seconds from now until `run` is finished here: its epochs left and its evaluations."""
+    left = max(0, run.epochs - epochs_done(root / "runs" / run.name))
+    return left * planned_epoch_seconds(run, root, measured) + EVAL_SECONDS
+
+
+def parse_deadline(until: str | None, hours: float | None, now: datetime) -> datetime | None:
+    """--until HH:MM (today) or YYYY-MM-DDTHH:MM, or --hours H from now; ValueError if it is
+    malformed or not in the future."""
+    if until is None and hours is None:
+        return None
+    if until is not None and hours is not None:
+        raise ValueError("give --until or --hours, not both")
+    if hours is not None:
+        if not hours > 0:
+            raise ValueError(f"--hours {hours:g}: must be more than 0")
+        return now + timedelta(hours=hours)
+    try:
+        if "T" in until or "-" in until:
+            deadline = datetime.fromisoformat(until)
+        else:
+            clock = datetime.strptime(until, "%H:%M")
+            deadline = now.replace(hour=clock.hour, minute=clock.minute, second=0, microsecond=0)
+    except ValueError:
+        raise ValueError(f"--until {until!r}: expected HH:MM (today) or YYYY-MM-DDTHH:MM") from None
+    if deadline <= now:
+        raise ValueError(f"--until {until}: {deadline:%Y-%m-%d %H:%M} is in the past (now "
+                         f"{now:%Y-%m-%d %H:%M}); for a time after midnight give the date, "
+                         f"YYYY-MM-DDTHH:MM")
+    return deadline
+
+
+def run_all(root: Path, names: list[str], deadline: datetime | None = None,
+            commit: bool = False) -> None:
+    """Run what is left of `names` (default: every run), in order, each claimed by a lock.
+    With a deadline, a run is started (or resumed) only if its epochs left, at this machine's
+    epoch time, and its evaluations end before it; each finished run is synced into DEST
+    (committed there with `commit`) as it finishes."""
     everything = runs()
     chosen = [r for r in everything if not names or r.name in names]
-    unknown = set(names) - {r.name for r in everything}
-    if unknown:
-        sys.exit(f"unknown run(s): {', '.join(sorted(unknown))} (`status` lists them)")
-    def needs_work(r: Run) -> bool:  # epochs to train now, or all trained and evals to make
-        state, done, want = status_of(r, root, everything)
-        return state != "done" and (done < want or done >= r.epochs)
 
+    def needs_work(r: Run) -> bool:
+        return status_of(r, root, everything)[0] != "done"
+
+    def fits(r: Run) -> bool:
+        if deadline is None:
+            return True
+        need = seconds_needed(r, root, measured_seconds(root, everything))
+        left = (deadline - datetime.now()).total_seconds()
+        if need > left:
+            print(f"not started: {r.name} needs ~{need / 3600:.1f} h here, "
+                  f"{max(left, 0) / 3600:.1f} h left to {deadline:%H:%M}", flush=True)
+        return need <= left
+
+    # the demonstrations of the runs this invocation may start now, recorded first (while a
+    # second invocation waits for them, both cores record)
+    for r in [r for r in chosen if needs_work(r) and r.demos][:2]:
+        if fits(r):
+            record(root, r.demos)
+    skipped: set[str] = set()
     while True:
-        for run in [r for r in chosen if needs_work(r)]:
-            lock = claim(root, run)
+        for run in [r for r in chosen if needs_work(r) and r.name not in skipped]:
+            if not fits(run):
+                skipped.add(run.name)
+                continue
+            lock = claim(root, run.name)
             if lock is None:
                 continue
             try:
                 do_run(run, root, everything)
             finally:
                 lock.unlink(missing_ok=True)
+            if finished_in(run, root / "runs" / run.name):
+                sync(root, DEST, [run.name], commit=commit)
             break
         else:
-            print("nothing left that another invocation is not already running")
+            print("nothing left that fits and that another invocation is not already running")
             return
 
 
@@ -283,9 +388,13 @@ def show_status(root: Path) -> None:
           f"{hours / 2:.1f} h)")
 
 
-def sync(root: Path, dest: Path) -> None:
-    """Copy each run's config.json, metrics.csv, eval/*.json and policy into dest/<name>/."""
+def sync(root: Path, dest: Path, names: list[str] | None = None, commit: bool = False) -> None:
+    """Copy each run's config.json, metrics.csv, eval/*.json and policy into dest/<name>/
+    (never over a longer record); with `commit`, `git commit` each copied run's directory
+    alone (other changes in that checkout are left as they are)."""
     for r in runs():
+        if names is not None and r.name not in names:
+            continue
         src = root / "runs" / r.name
         if not (src / "config.json").exists():
             continue
@@ -301,6 +410,28 @@ def sync(root: Path, dest: Path) -> None:
         for f in (src / "eval").glob("*.json") if (src / "eval").exists() else []:
             shutil.copy2(f, out / "eval" / f.name)
         print(f"{r.name}: {epochs_done(src)} epochs")
+        if commit:
+            git_commit(out, f"paper-configuration: {r.name}, {epochs_done(src)} of {r.epochs} "
+                            f"epochs" + (", finished" if finished_in(r, src) else ""))
+
+
+def git_commit(path: Path, message: str, tries: int = 5) -> None:
+    """`git add` and `git commit` of `path` alone, retried while another git command holds the
+    checkout's index lock; a failure is printed, never raised (the run is kept either way)."""
+    for attempt in range(tries):
+        add = subprocess.run(["git", "add", "--", str(path)], cwd=path.parent,
+                             capture_output=True, text=True)
+        done = add.returncode == 0 and subprocess.run(
+            ["git", "commit", "-q", "-m", message, "--", str(path)], cwd=path.parent,
+            capture_output=True, text=True)
+        if done and done.returncode == 0:
+            print(f"committed: {message}", flush=True)
+            return
+        err = (add.stderr if add.returncode else done.stderr) or ""
+        if "index.lock" not in err and "nothing" not in (done.stdout if done else ""):
+            break
+        time.sleep(2 + 3 * attempt)
+    print(f"not committed ({path}): {err.strip()[:300]}", flush=True)
 
 
 def first_sustained(ewma: list[float], level: float = 0.95) -> int | None:
@@ -343,6 +474,11 @@ def table_rows(root: Path, group: str) -> list[str]:
     return rows
 
 
+def fail(message: str) -> None:
+    print(f"runner.py: error: {message}", file=sys.stderr)
+    sys.exit(2)
+
+
 def main() -> None:
     global DEST
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -354,6 +490,11 @@ def main() -> None:
     sub.add_parser("status")
     run = sub.add_parser("run")
     run.add_argument("names", nargs="*")
+    run.add_argument("--until", default=None, help="HH:MM today, or YYYY-MM-DDTHH:MM: start a "
+                     "run only if it can finish, evaluated, before then")
+    run.add_argument("--hours", type=float, default=None, help="the same, H hours from now")
+    run.add_argument("--commit", action="store_true", help="git commit each finished run's "
+                     "record in the records' checkout")
     s = sub.add_parser("sync")
     s.add_argument("--dest", type=Path, default=None)
     t = sub.add_parser("table")
@@ -365,10 +506,21 @@ def main() -> None:
             parser.error(f"--records {args.records}: not a directory")
         DEST = records
     root = args.root.expanduser().resolve()
+    if root.exists() and not root.is_dir():
+        fail(f"ROOT {args.root}: a file, not a directory (ROOT holds demos/ and runs/)")
     if args.what == "status":
         show_status(root)
     elif args.what == "run":
-        run_all(root, args.names)
+        unknown = sorted(set(args.names) - {r.name for r in runs()})
+        if unknown:
+            fail(f"unknown run(s): {', '.join(unknown)} (`status` lists the runs)")
+        try:
+            deadline = parse_deadline(args.until, args.hours, datetime.now())
+        except ValueError as e:
+            fail(str(e))
+        if deadline is not None:
+            print(f"planning to {deadline:%Y-%m-%d %H:%M}", flush=True)
+        run_all(root, args.names, deadline, args.commit)
     elif args.what == "table":
         print("\n".join(table_rows(root, args.group)))
     else:
