@@ -359,6 +359,9 @@ def run_all(root: Path, names: list[str], deadline: datetime | None = None,
                 lock.unlink(missing_ok=True)
             if finished_in(run, root / "runs" / run.name):
                 sync(root, DEST, [run.name], commit=commit)
+            else:  # stopped short (interrupted): not retried by this invocation
+                print(f"not finished: {run.name}; run again to resume it", flush=True)
+                skipped.add(run.name)
             break
         else:
             print("nothing left that fits and that another invocation is not already running")
