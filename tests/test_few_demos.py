@@ -540,7 +540,7 @@ def test_demo_rotate_trains_is_recorded_and_a_bad_mode_is_exit_2(method, tmp_pat
     assert not (tmp_path / "bad").exists()
 
 
-def test_dgail_train_without_demos_learns_from_its_own_number_of_the_builtin_experts(
+def test_dgail_train_without_demos_trains_on_its_own_number_of_the_builtin_experts(
         tmp_path, monkeypatch, cli):
     """`dgail train` (dgail) without --demos or --num-demos learns from METHOD_NUM_DEMOS['dgail']
     episodes of the builtin expert, at the defaults for that many: from a cached recording of

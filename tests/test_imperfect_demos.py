@@ -88,7 +88,7 @@ def test_replay_restricted_to_rows_draws_only_them():
         buffer.store({k: v[:1] for k, v in buffer.data.items()})
 
 
-def test_a_dgail_run_learns_from_relabelled_moving_steps(tmp_path, keyboard_file):
+def test_a_dgail_run_trains_on_relabelled_moving_steps(tmp_path, keyboard_file):
     loop = LoopConfig(task="push", epochs=1, cycles_per_epoch=1, n_envs=2, workers=0,
                       test_episodes=2, buffer_episodes=20)
     config = DGAILConfig(loop=loop, updates_per_cycle=2, batch_size=64,
@@ -217,16 +217,29 @@ def test_slow_demonstrations_are_moved_at_full_speed(keyboard_file):
     assert same is full and factor == 1.0
 
 
-def test_a_dgail_run_learns_from_the_scaled_actions(tmp_path, keyboard_file):
+def test_a_dgail_run_learns_the_scaled_actions(tmp_path, keyboard_file):
+    """Trained on the keyboard-style file at full speed, the actor moves as the scaled actions
+    do: its actions on the demonstrations' states come near them, nearer than to the slow
+    actions recorded, and far nearer than before training."""
     loop = LoopConfig(task="push", epochs=1, cycles_per_epoch=1, n_envs=2, workers=0,
                       test_episodes=2, buffer_episodes=20)
-    config = DGAILConfig(loop=loop, updates_per_cycle=2, batch_size=64,
+    config = DGAILConfig(loop=loop, updates_per_cycle=2, batch_size=64, pretrain_steps=2000,
                          demo_speed="scale").resolved()
     demos = read_demos(keyboard_file)
     trainer = DGAIL(config, RunDir.create(tmp_path / "run", to_dict(config)), demos)
     fast, _ = full_speed(demos, success_threshold("push"))
     np.testing.assert_array_equal(trainer.demo_buffer.data["action"], fast.actions)
-    trainer.train()  # one real epoch on them
+    obs = demos.observations[:, :-1].reshape(-1, demos.observations.shape[-1])
+    goal = demos.desired_goals[:, :-1].reshape(-1, 3)
+
+    def error(target):  # mean squared error of the actor's moves (x, y, z) against target's
+        moves = trainer.agent.act(obs, goal)[:, :3]
+        return float(((moves - target[..., :3].reshape(-1, 3)) ** 2).mean())
+
+    untrained = error(fast.actions)
+    trainer.train()  # BC pretraining on the scaled actions, then one real epoch
+    learnt = error(fast.actions)  # measured: 0.19 untrained, 0.023 trained, 0.050 to the slow
+    assert learnt < 0.25 * untrained and learnt < 0.75 * error(demos.actions)
     assert (tmp_path / "run" / "metrics.csv").exists()
 
 
@@ -275,7 +288,7 @@ def test_contracted_demonstrations_are_transitions_the_arm_makes(keyboard_file):
         contract_time(replace(demos, actions=demos.actions[:, :49]))
 
 
-def test_a_dgail_run_learns_from_contracted_moving_steps(tmp_path, keyboard_file):
+def test_a_dgail_run_trains_on_contracted_moving_steps(tmp_path, keyboard_file):
     loop = LoopConfig(task="push", epochs=1, cycles_per_epoch=1, n_envs=2, workers=0,
                       test_episodes=2, buffer_episodes=20)
     config = DGAILConfig(loop=loop, updates_per_cycle=2, batch_size=64, demo_speed="contract",

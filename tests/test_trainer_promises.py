@@ -75,7 +75,7 @@ def test_sgail_resumes_with_its_discriminator_and_ppo_state(tmp_path, demo_file,
     assert len(RunDir.open(run).metrics()) == 2
 
 
-def test_ddpg_her_learns_from_relabelled_goals(tmp_path):
+def test_ddpg_her_batches_hold_relabelled_goals(tmp_path):
     """The batches a DDPG+HER cycle learns from: with her_k = 4, ~80 % of the goals are goals
     achieved later in the same episode, and the reward is recomputed for them."""
     from dgail.algos.ddpg_her import DDPGHER
