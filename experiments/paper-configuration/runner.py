@@ -50,11 +50,13 @@ UNMEASURED_MARGIN = 1.85
 """How much slower than SEC_PER_EPOCH a method is planned while nothing has been measured on
 this machine: 175 s / 95 s, the slowest paper-plus epoch seen on these VMs against the figure
 below."""
-SEC_PER_EPOCH = {"dgail": 95, "ddpg-gail": 95, "ddpgfd": 60, "ddpg-her": 55, "sgail": 60}
-"""Seconds per epoch of a method with no epoch measured here yet, two runs sharing a 2-core AMD
-EPYC: dgail 94 (the compiled paper-plus push run, docs/results/paper-preset/readings), ddpg-her
-55 (docs/results/paper-preset/runs); ddpg-gail taken as dgail's, ddpgfd and sgail guesses. The
-status replaces each with the mean of the method's measured runs as soon as one has epochs."""
+SEC_PER_EPOCH = {"dgail": 95, "ddpg-gail": 95, "ddpgfd": 97, "ddpg-her": 50, "sgail": 29}
+"""Seconds per epoch of a method with no epoch measured here yet: the median epoch of committed
+runs, two runs sharing a 2-core AMD EPYC. dgail 89-90 (the compiled paper-plus runs of
+docs/results/paper-preset/readings; 125-143 for the seeds 2-3 runs here beside test suites),
+ddpg-her 47-51 (docs/results/paper-preset/runs), ddpgfd 97 and sgail 29 (the push runs here);
+ddpg-gail taken as dgail's. The planner replaces each with this machine's own epochs as soon as
+a run has two."""
 
 
 @dataclass
