@@ -239,3 +239,42 @@ def test_records_of_another_checkout_count_as_done(tmp_path, monkeypatch, capsys
     with pytest.raises(SystemExit) as exit_:
         runner.main()
     assert exit_.value.code == 2 and "not a directory" in capsys.readouterr().err
+
+
+def test_fig4_has_each_method_once_and_the_longest_seeds_of_dgail(tmp_path, monkeypatch):
+    """Fig. 4 per task: dgail paper-plus from its seeds with the most epochs, every other method
+    that has run (from ROOT or the records), drawn to a PNG."""
+    import dgail.report.plots as plots
+
+    dest, readings = tmp_path / "records", tmp_path / "paper-preset"
+    monkeypatch.setattr(runner, "DEST", dest)
+    monkeypatch.setattr(runner, "READINGS", readings)
+
+    def curve_run(path: Path, epochs: int):
+        path.mkdir(parents=True)
+        (path / "config.json").write_text("{}")
+        rows = ["epoch,episodes,eval/success_rate,time/wall_s"] + [
+            f"{i},{100 * (i + 1)},{min(1.0, 0.02 * i)},{60.0 * (i + 1)}" for i in range(epochs)]
+        (path / "metrics.csv").write_text("\n".join(rows) + "\n")
+
+    for s in (0, 1):
+        curve_run(readings / "readings" / f"dgail-push-paper-relative-demos10k-logit-noise0.1-s{s}",
+                  100)
+    curve_run(dest / "dgail-push-paper-plus-s2", 100)
+    curve_run(tmp_path / "root" / "runs" / "dgail-push-paper-plus-s3", 30)  # still running
+    curve_run(tmp_path / "root" / "runs" / "sgail-push-paper-s0", 40)
+    curve_run(readings / "runs" / "ddpg-her-push-paper-k1.5-s0", 100)
+    drawn = {}
+    real = plots.plot_methods
+
+    def spy(groups, out, title, **kw):
+        drawn[out.name] = {k: [len(c.epochs) for c in v] for k, v in groups.items()}
+        return real(groups, out, title, **kw)
+
+    monkeypatch.setattr(plots, "plot_methods", spy)
+    written = runner.fig4(tmp_path / "root", tmp_path / "out")
+    assert all(p.stat().st_size > 10_000 for p in written)
+    assert drawn["fig4_push.png"] == {"dgail --preset paper-plus": [100, 100, 100],
+                                      "sgail --preset paper": [40],
+                                      "ddpg-her --preset paper": [100]}
+    assert "fig4_pick-and-place.png" not in drawn and len(written) == 1  # nothing ran there

@@ -21,8 +21,9 @@ def _pyplot():
 
 
 def plot_methods(groups: dict[str, list[Curve]], out: Path, title: str, beta: float = 0.9):
-    """Fig. 4: per method (or setting) the EWMA success averaged over its seeds, the seeds' range
-    shaded; the demonstrations' success rate dashed."""
+    """Fig. 4: per method (or setting) the EWMA success averaged over its seeds (over the epochs
+    all of them ran, which the legend gives), the seeds' range shaded; the demonstrations'
+    success rate dashed."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.2), dpi=120)
     demo = None
@@ -31,7 +32,7 @@ def plot_methods(groups: dict[str, list[Curve]], out: Path, title: str, beta: fl
         ew = np.stack([c.ewma(beta)[:n] for c in curves])
         xs = np.arange(1, n + 1)
         ax.plot(xs, ew.mean(0), color=f"C{i % 10}", linewidth=2,
-                label=f"{label} ({len(curves)} seed{'s' * (len(curves) > 1)})")
+                label=f"{label} ({len(curves)} seed{'s' * (len(curves) > 1)}, {n} epochs)")
         if len(curves) > 1:
             ax.fill_between(xs, ew.min(0), ew.max(0), color=f"C{i % 10}", alpha=0.15)
         demo = demo or next((c.demo_success for c in curves if c.demo_success is not None), None)

@@ -12,6 +12,7 @@ experiments at its configuration"): every run, in the order they are worth runni
     python runner.py ROOT sync [--dest DIR]   # copy config.json, metrics.csv, eval/ and the
                                               # finished policies into the repository
     python runner.py ROOT table [GROUP]       # a markdown row per run (default group 1-seeds)
+    python runner.py ROOT fig4 [--out DIR]    # Fig. 4 per task with the five methods
     python runner.py --records DIR ROOT ...   # read (and sync into) the committed records in DIR
 
 ROOT/demos/ holds the demonstrations (recorded on first use), ROOT/runs/<name>/ the runs. Each
@@ -479,6 +480,44 @@ def table_rows(root: Path, group: str) -> list[str]:
     return rows
 
 
+READINGS = REPO / "docs" / "results" / "paper-preset"
+"""Sections 8-9's runs: DDPG+HER at --preset paper, and paper-plus's seeds 0-1 (its four
+departures spelled out as options, before the preset had a name)."""
+
+
+def fig4(root: Path, out: Path) -> list[Path]:
+    """Fig. 4 per task at the paper's configuration: dgail --preset paper-plus (the seeds with
+    the most epochs), ddpgfd, sgail and ddpg-gail --preset paper (seed 0, as far as each has
+    run) and ddpg-her --preset paper (section 8); each curve's seeds and epochs in the legend."""
+    from dgail.report.plots import plot_methods
+    from dgail.report.results import load_curve
+
+    def curve(run_dir: Path):
+        return load_curve(run_dir) if epochs_done(run_dir) else None
+
+    written = []
+    for task in TASKS:
+        readings = [READINGS / "readings" / f"dgail-{task}-paper-relative-demos10k-logit-noise0.1-s{s}"
+                    for s in (0, 1)]
+        seeds = [c for c in map(curve, readings + [source_of(r, root) for r in runs()
+                 if r.group == "1-seeds" and r.task == task]) if c is not None]
+        longest = max((len(c.epochs) for c in seeds), default=0)
+        groups = {"dgail --preset paper-plus": [c for c in seeds if len(c.epochs) == longest]}
+        for method in ("ddpgfd", "sgail", "ddpg-gail"):
+            run = next(r for r in runs() if r.name == f"{method}-{task}-paper-s0")
+            c = curve(source_of(run, root))
+            if c is not None:
+                groups[f"{method} --preset paper"] = [c]
+        her = curve(READINGS / "runs" / f"ddpg-her-{task}-paper-k1.5-s0")
+        if her is not None:
+            groups["ddpg-her --preset paper"] = [her]
+        groups = {k: v for k, v in groups.items() if v}
+        if groups:  # a task nothing has run on yet has no figure
+            written.append(plot_methods(groups, out / f"fig4_{task}.png",
+                                        f"{task}: success per epoch"))
+    return written
+
+
 def fail(message: str) -> None:
     print(f"runner.py: error: {message}", file=sys.stderr)
     sys.exit(2)
@@ -504,6 +543,8 @@ def main() -> None:
     s.add_argument("--dest", type=Path, default=None)
     t = sub.add_parser("table")
     t.add_argument("group", nargs="?", default="1-seeds")
+    f = sub.add_parser("fig4")
+    f.add_argument("--out", type=Path, default=None, help="default: the records' directory")
     args = parser.parse_args()
     if args.records is not None:
         records = args.records.expanduser().resolve()
@@ -528,6 +569,8 @@ def main() -> None:
         run_all(root, args.names, deadline, args.commit)
     elif args.what == "table":
         print("\n".join(table_rows(root, args.group)))
+    elif args.what == "fig4":
+        print("wrote " + ", ".join(map(str, fig4(root, args.out or DEST))))
     else:
         sync(root, args.dest or DEST)
 
