@@ -278,3 +278,21 @@ def test_fig4_has_each_method_once_and_the_longest_seeds_of_dgail(tmp_path, monk
                                       "sgail --preset paper": [40],
                                       "ddpg-her --preset paper": [100]}
     assert "fig4_pick-and-place.png" not in drawn and len(written) == 1  # nothing ran there
+
+
+def test_table_1_sets_the_papers_cell_beside_ours(tmp_path, monkeypatch):
+    monkeypatch.setattr(runner, "DEST", tmp_path / "records")
+    base = runner.runs()[0]
+    run = tmp_path / "runs" / base.name
+    (run / "eval").mkdir(parents=True)
+    (run / "metrics.csv").write_text("epoch,eval/success_ewma\n0,0.5\n1,0.75\n")
+    (run / "eval" / f"mse-{base.demos.removesuffix('.h5')}-n500-last.json").write_text(json.dumps(
+        {"mse_cm2": 21.5, "mse_cm2_median": 6.25, "completion_time": 10.5, "success_rate": 0.97}))
+    (run / "eval" / "heldout-last-n500-s0.json").write_text(json.dumps({"success_rate": 0.962}))
+    rows = runner.zeta_table(tmp_path, "push")
+    assert len(rows) == 2 + 11 and all(r.count("|") == 11 for r in rows)
+    assert rows[2].startswith("| 50, 1 | 3.656 | not yet")  # zeta2 from 50 down, then zeta3
+    assert rows[3] == ("| 20, 1 | 2.101 | 21.500 | 6.250 | 18.581 | 10.50 | 97.0 % | 96.2 % | "
+                       "0.750 | 2 / 50 |")
+    assert [r.split(" | ")[0] for r in rows[8:]] == ["| 0, 1", "| 20, 10", "| 20, 5", "| 20, 0.5",
+                                                     "| 20, 0"]

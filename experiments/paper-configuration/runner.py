@@ -11,7 +11,8 @@ experiments at its configuration"): every run, in the order they are worth runni
     python runner.py ROOT run --commit ...    # also `git commit` each finished run's record
     python runner.py ROOT sync [--dest DIR]   # copy config.json, metrics.csv, eval/ and the
                                               # finished policies into the repository
-    python runner.py ROOT table [GROUP]       # a markdown row per run (default group 1-seeds)
+    python runner.py ROOT table [GROUP]       # a markdown row per run (default group 1-seeds);
+                                              # table1 / table2: Tables 1-2, the paper's beside ours
     python runner.py ROOT fig4 [--out DIR]    # Fig. 4 per task with the five methods
     python runner.py --records DIR ROOT ...   # read (and sync into) the committed records in DIR
 
@@ -480,6 +481,51 @@ def table_rows(root: Path, group: str) -> list[str]:
     return rows
 
 
+PAPER_TABLES = {  # (zeta2, zeta3) -> (MSE, completion time in steps), the paper's Tables 1-2
+    "push": {(50, 1): (3.656, 21.371), (20, 1): (2.101, 18.581), (10, 1): (3.652, 20.867),
+             (5, 1): (4.391, 22.463), (1, 1): (2.980, 19.152), (0.5, 1): (3.515, 21.839),
+             (0, 1): (8.376, 47.756), (20, 10): (3.405, 19.531), (20, 5): (4.221, 29.202),
+             (20, 0.5): (3.260, 18.359), (20, 0): (3.331, 18.551)},
+    "pick-and-place": {(50, 1): (2.833, 16.934), (20, 1): (1.741, 13.362),
+                       (10, 1): (1.956, 14.365), (5, 1): (2.054, 15.440),
+                       (1, 1): (2.428, 15.328), (0.5, 1): (3.563, 15.591),
+                       (0, 1): (8.692, 47.440), (20, 10): (1.802, 14.229),
+                       (20, 5): (2.214, 14.412), (20, 0.5): (2.301, 15.179),
+                       (20, 0): (2.823, 17.069)},
+}
+"""Table 1 gives zeta3 = 1 twice (its zeta2 = 20 column: 2.101 / 18.581; its zeta3 = 1 column:
+2.048 / 17.960), Table 2 likewise (1.741 / 13.362 and 1.614 / 13.081): the zeta2 row's figures
+are kept for the base cell."""
+
+
+def zeta_table(root: Path, task: str) -> list[str]:
+    """Table 1 (push) or 2 (pick-and-place): per cell, the paper's MSE and completion time
+    beside ours (`dgail eval --mse` on the demonstrations' first 500 tasks, last checkpoint),
+    our held-out success (500 other tasks) and the monitor EWMA at the last epoch."""
+    rows = ["| zeta2, zeta3 | paper MSE | our MSE (cm^2) | our median task MSE | paper completion "
+            "time | our completion time (steps) | success on the demo tasks | held-out (500) | "
+            "EWMA, last | epochs |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for z2, z3 in sorted(ZETAS, key=lambda z: (z[1] != 1, -z[0] if z[1] == 1 else -z[1])):
+        run = next(r for r in runs() if r.group == "3-zeta" and r.task == task
+                   and r.name.endswith(f"-z2-{z2:g}-z3-{z3:g}-s0"))
+        run_dir = source_of(run, root)
+        paper_mse, paper_time = PAPER_TABLES[task][(z2, z3)]
+        mse_file, held_file = evals_needed(run, run_dir)[-1], evals_needed(run, run_dir)[0]
+        mse = json.loads(mse_file.read_text()) if mse_file.exists() else None
+        held = json.loads(held_file.read_text()) if held_file.exists() else None
+        path = run_dir / "metrics.csv"
+        ewma = [float(x["eval/success_ewma"]) for x in csv.DictReader(path.open())] \
+            if path.exists() else []
+        ours = (f"{mse['mse_cm2']:.3f} | {mse['mse_cm2_median']:.3f} | {paper_time:.3f} | "
+                f"{mse['completion_time']:.2f} | {100 * mse['success_rate']:.1f} %") if mse else \
+            f"not yet | | {paper_time:.3f} | | "
+        held_text = f"{100 * held['success_rate']:.1f} %" if held else ""
+        ewma_text = f"{ewma[-1]:.3f}" if ewma else ""
+        rows.append(f"| {z2:g}, {z3:g} | {paper_mse:.3f} | {ours} | {held_text} | {ewma_text} | "
+                    f"{len(ewma)} / {run.epochs} |")
+    return rows
+
+
 READINGS = REPO / "docs" / "results" / "paper-preset"
 """Sections 8-9's runs: DDPG+HER at --preset paper, and paper-plus's seeds 0-1 (its four
 departures spelled out as options, before the preset had a name)."""
@@ -542,7 +588,8 @@ def main() -> None:
     s = sub.add_parser("sync")
     s.add_argument("--dest", type=Path, default=None)
     t = sub.add_parser("table")
-    t.add_argument("group", nargs="?", default="1-seeds")
+    t.add_argument("group", nargs="?", default="1-seeds",
+                   help="1-seeds, 2-methods, 4-seeds; or table1 / table2: Tables 1-2 from 3-zeta")
     f = sub.add_parser("fig4")
     f.add_argument("--out", type=Path, default=None, help="default: the records' directory")
     args = parser.parse_args()
@@ -568,7 +615,9 @@ def main() -> None:
             print(f"planning to {deadline:%Y-%m-%d %H:%M}", flush=True)
         run_all(root, args.names, deadline, args.commit)
     elif args.what == "table":
-        print("\n".join(table_rows(root, args.group)))
+        tables = {"table1": "push", "table2": "pick-and-place"}
+        print("\n".join(zeta_table(root, tables[args.group]) if args.group in tables
+                        else table_rows(root, args.group)))
     elif args.what == "fig4":
         print("wrote " + ", ".join(map(str, fig4(root, args.out or DEST))))
     else:
