@@ -2,7 +2,7 @@
 
     .venv/bin/python bench/bench_record.py [--n 1000] [--task push]
 
-Records --n episodes with the builtin expert through `dgail.data.record` (end to end: expert
+Records --n episodes with the builtin expert through `dgail.recording.experts` (end to end: expert
 inference, 2 worker processes, writing the HDF5 file) and prints env steps/s next to the raw
 single-process env rate measured in the same run. Issue target: 1000 push demos in <= 40 s.
 """
@@ -17,7 +17,7 @@ from pathlib import Path
 from bench_core import raw_env_rate
 
 from dgail.data import validate_demos
-from dgail.data.record import RecordConfig, record_demos
+from dgail.recording.experts import RecordConfig, record_demos
 
 
 def main() -> None:

@@ -20,7 +20,7 @@ from bench_core import raw_env_rate
 
 from dgail.checkpoints import load_expert
 from dgail.data import validate_demos
-from dgail.data.record import RecordConfig, record_demos
+from dgail.recording.experts import RecordConfig, record_demos
 from dgail.envs import VecEnv, rollout, task_seeds
 from dgail.render import render_episodes
 

@@ -41,7 +41,7 @@ def demos_record(
 ):
     """Record expert demonstrations (state, goal, action, success; with --camera, frames) for a
     task."""
-    from dgail.data.record import RecordConfig, record_demos
+    from dgail.recording.experts import RecordConfig, record_demos
 
     if fmt not in ("hdf5", "lerobot"):
         from dgail.errors import DgailError
@@ -297,7 +297,7 @@ def demos_export(
         export_lerobot(path, out, repo_id=repo_id, force=force)
         console.print(f"wrote LeRobot dataset {out}")
     elif to == "hdf5":
-        from dgail.data.convert import export_hdf5
+        from dgail.recording.cameras import export_hdf5
 
         with console.status(f"writing {out}"):
             export_hdf5(path, out, force=force, workers=workers)

@@ -32,8 +32,8 @@ def record(env: str = "push", n: int = 1000, out: str | Path = "demos.h5",
            only_success: bool = False, force: bool = False, **options: Any) -> Path:
     """Record `n` demonstration episodes of `expert` ('builtin', 'keyboard' or a checkpoint) on
     `env` into the HDF5 file `out` (as `dgail demos record`); returns its path. `options`: the
-    other fields of dgail.data.record.RecordConfig (n_envs, workers, cameras, image_size)."""
-    from dgail.data.record import RecordConfig, record_demos
+    other fields of dgail.recording.experts.RecordConfig (n_envs, workers, cameras, image_size)."""
+    from dgail.recording.experts import RecordConfig, record_demos
 
     config = RecordConfig(task=env, n=n, expert=expert, seed=seed, noise=noise,
                           only_success=only_success, **options)

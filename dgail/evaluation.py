@@ -1,4 +1,6 @@
-"""Success rate, steps to first success, completion time and EWMA smoothing (paper eq. 17)."""
+"""Success rate, steps to first success, completion time and EWMA smoothing (paper eq. 17); a
+policy's imitation of demonstrations (trajectory MSE), and the validation of a training run on
+held-out demonstrations (`DemoValidation`: val/* in metrics.csv)."""
 
 from __future__ import annotations
 
@@ -86,6 +88,58 @@ def evaluate_policy(venv, policy, seeds: np.ndarray, breakdown: bool = False) ->
         stats["outcomes"] = outcome_breakdown(out["achieved_goal"], out["desired_goal"],
                                               out["is_success"])
     return stats
+
+
+VAL_ROWS = 10_000
+"""At most this many held-out (and as many training) demonstration steps per check."""
+
+
+def demo_steps(obs: np.ndarray, goal: np.ndarray, action: np.ndarray, limit: int):
+    """The first `limit` (observation, goal, action) steps of episode-major arrays."""
+    n, horizon = action.shape[:2]
+    flat = (obs[:, :horizon].reshape(n * horizon, -1), goal[:, :horizon].reshape(n * horizon, -1),
+            action.reshape(n * horizon, -1))
+    return tuple(np.ascontiguousarray(a[:limit], dtype=np.float32) for a in flat)
+
+
+class DemoValidation:
+    """A run's check on held-out demonstrations (LoopConfig.val_demos), each epoch: `val/bc_mse`,
+    the mean ||mu(s) - a||^2 of the deterministic policy on the held-out demonstrations' steps,
+    `val/bc_mse_train` on as many steps of the training demonstrations; `val/d_demo(_train)`:
+    D's mean output on those expert pairs (methods with a discriminator). The held-out file is
+    read and checked against `task` here, before anything is trained."""
+
+    def __init__(self, path, task: str, rows: int = VAL_ROWS):
+        from dgail.data import load_demos
+
+        held = load_demos(path, task)
+        self.held = demo_steps(held.observations, held.desired_goals, held.actions, rows)
+        self.train = None
+
+    def metrics(self, agent, demo_buffer=None, disc=None) -> dict[str, float]:
+        """The val/* metrics of `agent` (its deterministic policy; with `disc`, D's output on
+        the agent's preprocessed inputs); the training rows are taken from `demo_buffer` (the
+        method's demonstrations, if it has any) on the first call."""
+        import torch
+
+        if self.train is None and demo_buffer is not None:
+            data = demo_buffer.data
+            self.train = demo_steps(data["observation"], data["desired_goal"], data["action"],
+                                    len(self.held[0]))
+        out = {}
+        policy = agent.policy()
+        for suffix, rows in (("", self.held), ("_train", self.train)):
+            if rows is None:
+                continue
+            obs, goal, action = rows
+            error = np.square(np.asarray(policy(obs, goal)) - action).sum(-1)
+            out[f"val/bc_mse{suffix}"] = float(error.mean())
+            if disc is not None:
+                with torch.no_grad():
+                    x = agent.preprocess(obs, goal)
+                    a = torch.as_tensor(action, device=x.device)
+                    out[f"val/d_demo{suffix}"] = float(torch.sigmoid(disc.logits(x, a)).mean())
+        return out
 
 
 def evaluate_checkpoint(policy: str, episodes: int = 100, seed: int = 0, task: str | None = None,

@@ -20,11 +20,11 @@ from dgail.versions import __version__
 from dgail.configs import from_dict, to_dict
 from dgail.checkpoints import (load_module, load_optimizer, policy_meta,
                                read_checkpoint, save_checkpoint)
-from dgail.data.imperfect import contract_time, full_speed, moving_steps, relabel_failures
+from dgail.data.imperfect import prepare_demos
 from dgail.envs import (EPISODE_STEPS, VecEnv, rollout, success_threshold, task_seeds,
                         task_spec)
 from dgail.errors import DgailError
-from dgail.evaluation import evaluate_policy, ewma
+from dgail.evaluation import DemoValidation, evaluate_policy, ewma
 from dgail.nets import flush_denormals
 from dgail.offpolicy import DDPG, DDPGConfig
 from dgail.replay import EpisodeReplay, demo_replay
@@ -112,14 +112,6 @@ class LoopConfig:
             raise DgailError(f"until_success must be in (0, 1], not {self.until_success}")
 
 
-def _steps(obs: np.ndarray, goal: np.ndarray, action: np.ndarray, limit: int):
-    """The first `limit` (observation, goal, action) steps of episode-major arrays."""
-    n, horizon = action.shape[:2]
-    flat = (obs[:, :horizon].reshape(n * horizon, -1), goal[:, :horizon].reshape(n * horizon, -1),
-            action.reshape(n * horizon, -1))
-    return tuple(np.ascontiguousarray(a[:limit], dtype=np.float32) for a in flat)
-
-
 class NonFiniteLoss(DgailError):
     pass
 
@@ -161,12 +153,8 @@ class Trainer:
         self._new_episodes: list[dict[str, np.ndarray]] = []
         self.venv: VecEnv | None = None
         self.governor = ThreadGovernor(loop.threads)
-        if loop.val_demos is not None:  # read and checked before anything is trained
-            from dgail.data import load_demos
-
-            held = load_demos(loop.val_demos, loop.task)
-            self._val_rows = _steps(held.observations, held.desired_goals, held.actions,
-                                    self.VAL_ROWS)
+        self.validation = None if loop.val_demos is None else DemoValidation(loop.val_demos,
+                                                                             loop.task)
 
     # ---------------------------------------------------------------- for subclasses
     def make_agent(self) -> Agent:
@@ -193,29 +181,22 @@ class Trainer:
 
     # ---------------------------------------------------------------- shared helpers
     def use_demos(self, demos, num_demos: int | None) -> None:
-        """Demonstrations as `self.demo_buffer` (checked against the task), their success rate
-        for the metrics, and their statistics in the agent's input normalisers."""
-        failures = getattr(self.config, "demo_failures", "keep")
-        idle = getattr(self.config, "demo_idle", "keep")
-        recorded = demos
-        if failures == "relabel":  # dgail.data.imperfect: every episode a valid demonstration
-            demos, _ = relabel_failures(demos, success_threshold(self.loop.task))
-        speed = getattr(self.config, "demo_speed", "keep")
-        if speed == "scale":  # the typical motion command made the arm's largest
-            demos, _ = full_speed(demos, success_threshold(self.loop.task),
-                                  float(self.spec.max_action))
-        elif speed == "contract":  # two steps made one, to the same states
-            demos = contract_time(demos, float(self.spec.max_action))
-        steps = EPISODE_STEPS // demos.attrs.get("time_contracted", 1)
-        self.demo_buffer, self.demo_success_rate = demo_replay(demos, self.loop.task, num_demos,
-                                                               steps=steps)
-        if demos is not recorded:  # the success rate as recorded, for the metrics
-            self.demo_success_rate = float(recorded.success[:len(self.demo_buffer)].mean())
-        # the recorded success after each step, as the buffer holds the episodes (dgail.success)
-        self.demo_is_success = np.asarray(demos.is_success[:len(self.demo_buffer)], np.float32)
-        if idle == "skip":  # learn from the steps that move (and all from the goal's reaching)
-            keep = moving_steps(demos, success_threshold(self.loop.task))
-            self.demo_buffer.keep_rows(keep[:len(self.demo_buffer)])
+        """Demonstrations as `self.demo_buffer` (checked against the task), prepared as the
+        method's config asks (dgail.data.imperfect.prepare_demos), their success rate as
+        recorded for the metrics, and their statistics in the agent's input normalisers."""
+        learnt, keep = prepare_demos(
+            demos, success_threshold(self.loop.task), float(self.spec.max_action),
+            failures=getattr(self.config, "demo_failures", "keep"),
+            idle=getattr(self.config, "demo_idle", "keep"),
+            speed=getattr(self.config, "demo_speed", "keep"))
+        steps = EPISODE_STEPS // learnt.attrs.get("time_contracted", 1)
+        self.demo_buffer, _ = demo_replay(learnt, self.loop.task, num_demos, steps=steps)
+        n = len(self.demo_buffer)
+        self.demo_success_rate = float(demos.success[:n].mean())  # as recorded
+        # the success after each step, as the buffer holds the episodes (dgail.success)
+        self.demo_is_success = np.asarray(learnt.is_success[:n], np.float32)
+        if keep is not None:  # learn from the steps that move (and all from the goal's reaching)
+            self.demo_buffer.keep_rows(keep[:n])
         data = self.demo_buffer.data
         self.agent.update_normalizers(data["observation"], data["desired_goal"])
 
@@ -259,37 +240,9 @@ class Trainer:
                "eval/steps_to_success": stats["mean_steps_to_success"]}
         if self.demo_success_rate is not None:
             out["demo/success_rate"] = self.demo_success_rate
-        if self.loop.val_demos is not None:
-            out.update(self.validation_metrics())
-        return out
-
-    VAL_ROWS = 10_000
-    """At most this many held-out (and as many training) demonstration steps per check."""
-
-    def validation_metrics(self) -> dict[str, float]:
-        """See LoopConfig.val_demos. `val/bc_mse`: mean ||mu(s) - a||^2 of the deterministic
-        policy on the held-out demonstrations' steps, `val/bc_mse_train` on as many steps of
-        the training demonstrations; `val/d_demo(_train)`: D's mean output on those expert
-        pairs (methods with a discriminator)."""
-        if not hasattr(self, "_train_rows"):
-            train = getattr(self, "demo_buffer", None)
-            self._train_rows = None if train is None else _steps(
-                train.data["observation"], train.data["desired_goal"], train.data["action"],
-                len(self._val_rows[0]))
-        out = {}
-        policy = self.agent.policy()
-        disc = getattr(self, "disc", None)
-        for suffix, rows in (("", self._val_rows), ("_train", self._train_rows)):
-            if rows is None:
-                continue
-            obs, goal, action = rows
-            error = np.square(np.asarray(policy(obs, goal)) - action).sum(-1)
-            out[f"val/bc_mse{suffix}"] = float(error.mean())
-            if disc is not None:
-                with torch.no_grad():
-                    x = self.agent.preprocess(obs, goal)
-                    a = torch.as_tensor(action, device=x.device)
-                    out[f"val/d_demo{suffix}"] = float(torch.sigmoid(disc.logits(x, a)).mean())
+        if self.validation is not None:  # on held-out demonstrations (dgail.evaluation)
+            out.update(self.validation.metrics(self.agent, getattr(self, "demo_buffer", None),
+                                               getattr(self, "disc", None)))
         return out
 
     # ---------------------------------------------------------------- the loop

@@ -54,7 +54,7 @@ def default_num_demos(method: str) -> int:
 def default_demos_path(task: str, n: int = DEFAULT_NUM_DEMOS, seed: int = 0) -> Path:
     """Where `default_demos` caches them (the name holds the expert's checksum, so a newer
     shipped expert records afresh)."""
-    from dgail.data.record import sha256
+    from dgail.recording.experts import sha256
     from dgail.checkpoints import builtin_expert_path
 
     expert = sha256(builtin_expert_path(task))[:12]
@@ -65,7 +65,8 @@ def default_demos(task: str, n: int = DEFAULT_NUM_DEMOS, seed: int = 0, on_batch
     """Demonstrations from the builtin expert, recorded on first use and cached. The expert is
     deterministic and episode i's task depends on i alone, so the first k episodes of any n >= k
     are the same k demonstrations."""
-    from dgail.data.record import RecordConfig, parts_dir, record_demos
+    from dgail.data.parts import parts_dir
+    from dgail.recording.experts import RecordConfig, record_demos
 
     path = default_demos_path(task, n, seed)
     if not path.exists():

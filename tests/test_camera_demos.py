@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from dgail.data import load_demos, load_frames, validate_demos
-from dgail.data.record import RecordConfig, record_demos
+from dgail.recording.experts import RecordConfig, record_demos
 from dgail.render import render_episodes
 
 SIZE = (24, 32)

@@ -196,6 +196,34 @@ def test_train_reports_the_policy_and_d_on_held_out_demonstrations(tmp_path, dem
     assert not (tmp_path / "bad").exists()
 
 
+def test_demo_validation_measures_the_policy_on_the_first_steps_of_both_sets(demo_file):
+    """dgail.evaluation.DemoValidation, as the loop runs it each epoch: the action error of the
+    deterministic policy on at most `rows` held-out steps and on as many training steps (D's
+    output only with a discriminator); the held-out file checked against the task at once."""
+    from types import SimpleNamespace
+
+    from dgail.errors import DgailError
+    from dgail.evaluation import DemoValidation
+
+    demos = load_demos(demo_file)
+    zero = SimpleNamespace(policy=lambda: lambda obs, goal: np.zeros((len(obs), 4), np.float32))
+    validation = DemoValidation(demo_file, "push", rows=120)
+    obs, goal, action = validation.held
+    assert obs.shape == (120, 25) and goal.shape == (120, 3) and action.dtype == np.float32
+    np.testing.assert_array_equal(action, demos.actions.reshape(-1, 4)[:120])
+    np.testing.assert_array_equal(obs[50], demos.observations[1, 0])  # episode 1, step 0
+    train = {"observation": demos.observations[::-1], "desired_goal": demos.desired_goals[::-1],
+             "action": demos.actions[::-1]}
+    out = validation.metrics(zero, SimpleNamespace(data=train))
+    assert set(out) == {"val/bc_mse", "val/bc_mse_train"}
+    expected = np.square(demos.actions[::-1].reshape(-1, 4)[:120]).sum(-1).mean()
+    assert out["val/bc_mse_train"] == pytest.approx(float(expected))
+    assert out["val/bc_mse"] == pytest.approx(float(np.square(action).sum(-1).mean()))
+    assert set(DemoValidation(demo_file, "push").metrics(zero)) == {"val/bc_mse"}
+    with pytest.raises(DgailError, match="pick-and-place"):
+        DemoValidation(demo_file, "pick-and-place")
+
+
 def test_curation_reads_lerobot_inputs_too(tmp_path, cli):
     """A LeRobot directory written by lerobot 0.4.4 (tests/data/push_lerobot) merged with itself
     and filtered: the arrays are the directory's."""

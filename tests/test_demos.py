@@ -150,7 +150,7 @@ def test_sigkill_mid_recording_keeps_completed_episodes_and_resumes(tmp_path):
 
 
 def test_default_demos_are_recorded_once_and_keyed_by_the_expert(tmp_path, monkeypatch):
-    from dgail.data.record import sha256
+    from dgail.recording.experts import sha256
     from dgail.checkpoints import builtin_expert_path
     from dgail.methods import default_demos
 
@@ -164,16 +164,23 @@ def test_default_demos_are_recorded_once_and_keyed_by_the_expert(tmp_path, monke
 
 def test_the_data_layer_loads_no_trainer():
     """Recording and reading demonstrations needs the envs and a policy file, never the
-    training stack (no import runs upward: data -> expert -> training)."""
+    training stack (no import runs upward: data -> expert -> training); reading them needs
+    nothing that records."""
     import sys
 
-    code = ("import sys, dgail.data.record, dgail.data.lerobot; "
+    code = ("import sys, dgail.recording.experts, dgail.data.lerobot; "
             "print(' '.join(m for m in sys.modules if m.startswith('dgail')))")
     loaded = run_ok([sys.executable, "-c", code]).stdout.split()
-    assert "dgail.data.record" in loaded
+    assert "dgail.recording.experts" in loaded
     for trainer in ("dgail.loop", "dgail.offpolicy", "dgail.expert", "dgail.methods",
                     "dgail.algos", "dgail.discriminator"):
         assert trainer not in loaded
+    code = ("import sys, dgail.data, dgail.data.parts, dgail.data.convert, dgail.data.curate; "
+            "print(' '.join(m for m in sys.modules if m.startswith('dgail')))")
+    data_only = run_ok([sys.executable, "-c", code]).stdout.split()
+    assert "dgail.data.parts" in data_only
+    for above in ("dgail.recording", "dgail.teleop", "dgail.render", "dgail.checkpoints"):
+        assert above not in data_only
 
 
 def test_mse_readings_are_the_stated_conversions():

@@ -235,7 +235,7 @@ def test_few_builtin_demos_are_the_first_episodes_of_the_default_recording(tmp_p
     """`dgail train --num-demos N` without --demos records only N episodes of the builtin expert
     (when the default file is not cached yet), and they are the first N of any longer
     recording: the expert is deterministic and episode i's task depends on i alone."""
-    from dgail.data.record import RecordConfig, record_demos
+    from dgail.recording.experts import RecordConfig, record_demos
 
     monkeypatch.setenv("DGAIL_CACHE", str(tmp_path / "cache"))
     longer = record_demos(RecordConfig(task="push", n=5, n_envs=5, workers=0), tmp_path / "n5.h5")

@@ -12,7 +12,7 @@ from dgail.algos.dgail import DGAIL, DGAILConfig
 from dgail.configs import to_dict
 from dgail.data import read_demos
 from dgail.data.imperfect import (contract_time, full_speed, motion_command, moving_steps,
-                                  relabel_failures)
+                                  prepare_demos, relabel_failures)
 from dgail.envs import RewardFn, success_threshold
 from dgail.errors import DgailError
 from dgail.loop import LoopConfig
@@ -23,7 +23,7 @@ from dgail.runs import RunDir
 @pytest.fixture(scope="module")
 def keyboard_file(tmp_path_factory):
     """Twelve real push episodes of the keyboard-style demonstrator (stop-and-go, some fail)."""
-    from dgail.data.record import RecordConfig, record_demos
+    from dgail.recording.experts import RecordConfig, record_demos
 
     path = tmp_path_factory.mktemp("kbd") / "keyboard.h5"
     return record_demos(RecordConfig("push", 12, expert="keyboard", n_envs=12, workers=0), path)
@@ -160,7 +160,7 @@ def test_a_relabelling_default_says_how_many_failed(demo_file, monkeypatch):
 
 
 def test_expert_demonstrations_are_left_as_recorded(tmp_path):
-    from dgail.data.record import RecordConfig, record_demos
+    from dgail.recording.experts import RecordConfig, record_demos
     from dgail.resolve import resolve_training
 
     path = record_demos(RecordConfig("push", 10, n_envs=10, workers=0), tmp_path / "expert.h5")
@@ -234,7 +234,7 @@ def test_the_speed_default_is_chosen_from_the_file(tmp_path, keyboard_file, monk
     """Where a method's defaults scale slow demonstrations: the keyboard-style file is scaled
     (and the line says by how much), the expert's is not."""
     import dgail.methods as methods
-    from dgail.data.record import RecordConfig, record_demos
+    from dgail.recording.experts import RecordConfig, record_demos
     from dgail.methods import demo_quality_defaults
 
     monkeypatch.setitem(methods.DEMO_QUALITY_DEFAULTS, "dgail", {"demo_speed": "scale"})
@@ -289,6 +289,29 @@ def test_a_dgail_run_learns_from_contracted_moving_steps(tmp_path, keyboard_file
     draw = trainer.demo_buffer.draw(2000, np.random.default_rng(1))
     assert keep[draw.ep, draw.t].all() and not keep.all()
     trainer.train()
+
+
+def test_prepare_demos_relabels_then_changes_the_speed_then_marks_the_moving_steps(
+        keyboard_file):
+    """The data layer's preparation of what a method learns from (the Trainer only stores it):
+    demo_failures, then demo_speed, then demo_idle on the result; the input as it is when the
+    config asks for nothing."""
+    demos, threshold = read_demos(keyboard_file), success_threshold("push")
+    same, keep = prepare_demos(demos, threshold)
+    assert same is demos and keep is None
+    for speed in ("contract", "scale"):
+        learnt, keep = prepare_demos(demos, threshold, 1.0, failures="relabel", idle="skip",
+                                     speed=speed)
+        relabelled = relabel_failures(demos, threshold)[0]
+        expected = contract_time(relabelled) if speed == "contract" else full_speed(
+            relabelled, threshold)[0]
+        for key in ("observations", "desired_goals", "actions", "is_success"):
+            np.testing.assert_array_equal(getattr(learnt, key), getattr(expected, key))
+        assert learnt.attrs == expected.attrs and learnt.attrs["relabelled_failures"] > 0
+        np.testing.assert_array_equal(keep, moving_steps(expected, threshold))
+        assert keep.shape == learnt.actions.shape[:2] and not keep.all()
+    learnt, keep = prepare_demos(demos, threshold, failures="relabel")
+    assert keep is None and learnt.actions is demos.actions  # the motion left as recorded
 
 
 def test_failed_demonstrations_learnt_from_as_recorded_are_said(tmp_path, keyboard_file):

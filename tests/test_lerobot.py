@@ -158,7 +158,7 @@ def _lerobot_video_backend() -> str:
 
 @pytest.fixture(scope="module")
 def camera_h5(tmp_path_factory):
-    from dgail.data.record import RecordConfig, record_demos
+    from dgail.recording.experts import RecordConfig, record_demos
 
     config = RecordConfig(task="push", n=4, n_envs=2, workers=0, cameras=("default",),
                           image_size=(24, 32))

@@ -21,7 +21,7 @@ from dgail.success import demo_success_labels
 @pytest.fixture(scope="module")
 def keyboard_file(tmp_path_factory):
     """Twelve real push episodes of the keyboard-style demonstrator (slow; some fail)."""
-    from dgail.data.record import RecordConfig, record_demos
+    from dgail.recording.experts import RecordConfig, record_demos
 
     path = tmp_path_factory.mktemp("kbd") / "keyboard.h5"
     return record_demos(RecordConfig("push", 12, expert="keyboard", n_envs=12, workers=0), path)

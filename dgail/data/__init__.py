@@ -1,5 +1,10 @@
 """Demonstration datasets: HDF5 (native), LeRobot and Minari directories, read through one
-function."""
+function.
+
+The data layer: it formats, reads, writes, converts and validates files (and keeps the resumable
+parts of a recording in progress, dgail.data.parts), and imports nothing above it; what drives
+envs, experts, the keyboard demonstrator or cameras to record is dgail.recording's and
+dgail.teleop's (tests/test_layout.py checks the layers)."""
 
 from __future__ import annotations
 

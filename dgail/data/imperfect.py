@@ -18,6 +18,9 @@ the file's typical motion command becomes the largest the task allows; `contract
 demonstrated states and makes each two steps one, their motions added (two half steps along an
 axis become one full step to the same state), so every transition stays one the arm can make.
 
+`prepare_demos` applies what a method's config asks of these (demo_failures, demo_speed,
+demo_idle) to the demonstrations it learns from.
+
 Pure numpy on `Demos`; the inputs are never modified.
 """
 
@@ -141,3 +144,22 @@ def contract_time(demos: Demos, max_action: float = 1.0) -> Demos:
         achieved_goals=demos.achieved_goals[:, ::2], desired_goals=demos.desired_goals[:, ::2],
         eef_pos=demos.eef_pos[:, ::2], actions=actions, rewards=demos.rewards[:, 1::2],
         is_success=demos.is_success[:, 1::2])
+
+
+def prepare_demos(demos: Demos, threshold: float, max_action: float = 1.0,
+                  failures: str = "keep", idle: str = "keep",
+                  speed: str = "keep") -> tuple[Demos, np.ndarray | None]:
+    """The demonstrations as a method learns from them, by its config's demo_failures,
+    demo_speed and demo_idle (check_demo_handling): failed episodes relabelled ('relabel'),
+    then the motion scaled to the arm's largest ('scale') or each two steps made one
+    ('contract'); and with idle 'skip' the (N, T') steps to learn from (moving_steps of the
+    result), else None (every step). `threshold` is the task's success distance, `max_action`
+    its largest action entry; `demos` itself when nothing changes it."""
+    if failures == "relabel":  # every episode a valid demonstration
+        demos, _ = relabel_failures(demos, threshold)
+    if speed == "scale":  # the typical motion command made the arm's largest
+        demos, _ = full_speed(demos, threshold, max_action)
+    elif speed == "contract":  # two steps made one, to the same states
+        demos = contract_time(demos, max_action)
+    keep = moving_steps(demos, threshold) if idle == "skip" else None
+    return demos, keep

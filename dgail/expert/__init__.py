@@ -1,5 +1,5 @@
 """The DDPG+HER expert: training (the ddpg-her method) and evaluation; its shipped weights and
-loading live in dgail.checkpoints (the data layer records with them and needs no trainer)."""
+loading live in dgail.checkpoints (dgail.recording records with them and needs no trainer)."""
 
 from __future__ import annotations
 

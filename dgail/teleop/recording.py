@@ -3,9 +3,10 @@ kept episodes written as `dgail demos record` writes them.
 
 Each episode starts from the next reset seed of the recording range (`task_seeds('record',
 seed, ...)`, as `record` uses them); a kept episode goes to `<out>.parts/` at once (atomically,
-one .npz per episode), so a closed tab or a killed server loses only the episode in progress,
-never a kept one, and `resume=True` continues. `finish()` assembles the HDF5 file (temp file and
-rename) with `expert` = a human, the success rate and the mean steps to success.
+one .npz per episode: dgail.data.parts), so a closed tab or a killed server loses only the
+episode in progress, never a kept one, and `resume=True` continues. `finish()` assembles the
+HDF5 file (temp file and rename) with `expert` = a human, the success rate and the mean steps to
+success.
 """
 
 from __future__ import annotations
@@ -19,7 +20,8 @@ import numpy as np
 
 from dgail.versions import __version__
 from dgail.data.hdf5 import write_demos
-from dgail.data.record import KEYS, _mean_steps_to_success, _open_parts, _save_part, parts_dir
+from dgail.data.parts import (IMAGE_PREFIX, KEYS, mean_steps_to_success, open_parts, parts_dir,
+                              save_part)
 from dgail.envs import EPISODE_STEPS, env_id, task_seeds
 from dgail.errors import DgailError
 from dgail.render import DEFAULT_CAMERA, EpisodeRenderer
@@ -39,7 +41,7 @@ class TeleopRecording:
                                "cameras": list(self.cameras), "image_size": list(image_size)},
                     "kind": "teleop"}
         self.parts = parts_dir(self.out)
-        self.batches = _open_parts(self.parts, manifest, resume, force)
+        self.batches = open_parts(self.parts, manifest, resume, force)
         self.attempted = sum(int(b["attempted"]) for b in self.batches)
         self.viewer = EpisodeRenderer(task, [DEFAULT_CAMERA], (size, size))
         self.env = self.viewer.env
@@ -120,8 +122,8 @@ class TeleopRecording:
             frames = render_episodes(self.task, batch["seed"], batch["action"],
                                      batch["observation"], self.cameras, self.image_size)
             for camera, value in frames.items():
-                batch["image." + camera] = value
-        _save_part(self.parts, len(self.batches), batch)
+                batch[IMAGE_PREFIX + camera] = value
+        save_part(self.parts, len(self.batches), batch)
         self.batches.append(batch)
         self.attempted += 1
         self.reset()
@@ -143,7 +145,8 @@ class TeleopRecording:
         if not self.batches:
             raise DgailError("no episode kept yet; nothing written")
         episodes = {k: np.concatenate([b[k] for b in self.batches]) for k in KEYS}
-        images = {c: np.concatenate([b["image." + c] for b in self.batches]) for c in self.cameras}
+        images = {c: np.concatenate([b[IMAGE_PREFIX + c] for b in self.batches])
+                  for c in self.cameras}
         successes = sum(int(b["successes"]) for b in self.batches)
         attrs = {"task": self.task, "env_id": env_id(self.task), "env_kwargs": {},
                  "expert": {"name": self.person, "kind": "a person, through dgail demos teleop "
@@ -151,7 +154,7 @@ class TeleopRecording:
                  "record_seed": self.seed, "exploration_noise": 0.0, "only_success": False,
                  "attempted_episodes": self.attempted,
                  "expert_success_rate": successes / len(self.batches),
-                 "mean_steps_to_success": _mean_steps_to_success(episodes["is_success"]),
+                 "mean_steps_to_success": mean_steps_to_success(episodes["is_success"]),
                  "dgail_version": __version__, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
         write_demos(self.out, episodes, attrs, images=images)
         shutil.rmtree(self.parts)
