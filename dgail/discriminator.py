@@ -149,6 +149,37 @@ def disc_loss(demo_logit: torch.Tensor, gen_logit: torch.Tensor,
     return pu_prior * positive + torch.clamp(negative - pu_prior * demo_as_negative, min=0.0)
 
 
+def seen_action(action: torch.Tensor, sees: str) -> torch.Tensor:
+    """The action input D judges (DiscriminatorConfig.sees): as given, or zeros ('state')."""
+    return torch.zeros_like(action) if sees == "state" else action
+
+
+def with_noise(x: torch.Tensor, action: torch.Tensor,
+               noise: tuple[torch.Tensor, torch.Tensor] | None):
+    """D's training inputs with instance noise (Discriminator.draw_noise) added, or as given."""
+    if noise is None:
+        return x, action
+    return x + noise[0].to(x.device), action + noise[1].to(action.device)
+
+
+def disc_step_loss(logits, x: torch.Tensor, action: torch.Tensor, n_demo: int,
+                   pu_prior: float = 0.0) -> tuple[torch.Tensor, torch.Tensor]:
+    """One step's loss of eq. (12) (`disc_loss`) on the pairs (x, action), the first n_demo rows
+    the demonstrations', the rest the generator's; `logits(x, a)`: D's logits. (loss, the
+    logits detached.) Written once: Discriminator.update and dgail.fused run it."""
+    out = logits(x, action)
+    return disc_loss(out[:n_demo], out[n_demo:], pu_prior), out.detach()
+
+
+def disc_metrics(loss: torch.Tensor, logits: torch.Tensor, n_demo: int) -> dict:
+    """What a D step reports: its loss, the mean D of each half and D's accuracy."""
+    with torch.no_grad():
+        d_demo, d_gen = torch.sigmoid(logits[:n_demo]), torch.sigmoid(logits[n_demo:])
+        accuracy = 0.5 * ((d_demo > 0.5).float().mean() + (d_gen < 0.5).float().mean())
+        return {"disc/loss": loss, "disc/d_demo": d_demo.mean(), "disc/d_gen": d_gen.mean(),
+                "disc/accuracy": accuracy}
+
+
 class Discriminator:
     def __init__(self, spec: TaskSpec, config: DiscriminatorConfig = DiscriminatorConfig(),
                  seed: int = 0, device: str | torch.device = "cpu"):
@@ -163,25 +194,32 @@ class Discriminator:
         return self._net(x, action)
 
     def _net(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        if self.config.sees == "state":
-            action = torch.zeros_like(action)
-        return self.net(x, action)
+        return self.net(x, seen_action(action, self.config.sees))
+
+    def frozen_logits(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """D's logits, differentiable w.r.t. the inputs only (D's weights get no gradient: the
+        IM loss and the reward read D this way)."""
+        with frozen(self.net):
+            return self._net(x, action)
 
     def update(self, demo_x, demo_a, gen_x, gen_a, autocast=None,
                rng: np.random.Generator | None = None) -> dict[str, float]:
         """One step of eq. (12). With config.input_noise > 0 the inputs get instance noise drawn
         from `rng`, the caller's generator (see `draw_noise`)."""
         x, a = torch.cat([demo_x, gen_x]), torch.cat([demo_a, gen_a])
+        n_demo = len(demo_x)
         if self.config.input_noise > 0:
             if rng is None:
                 raise DgailError("the discriminator's input noise needs the caller's generator")
-            noise_x, noise_a = self.draw_noise(rng, len(x))
-            x, a = x + noise_x.to(x.device), a + noise_a.to(a.device)
-            demo_x, demo_a = x[: len(demo_x)], a[: len(demo_x)]  # the R1 penalty's inputs
-        with autocast if autocast is not None else torch.autocast("cpu", enabled=False):
-            logits = self._net(x, a)
-        demo_logit, gen_logit = logits[: len(demo_x)], logits[len(demo_x):]
-        loss = disc_loss(demo_logit, gen_logit, self.config.pu_prior)
+            x, a = with_noise(x, a, self.draw_noise(rng, len(x)))
+            demo_x, demo_a = x[:n_demo], a[:n_demo]  # the R1 penalty's inputs
+        context = autocast if autocast is not None else torch.autocast("cpu", enabled=False)
+
+        def logits(x, a):
+            with context:
+                return self._net(x, a)
+
+        loss, out = disc_step_loss(logits, x, a, n_demo, self.config.pu_prior)
         if self.config.grad_penalty > 0:
             x = demo_x.detach().requires_grad_(True)
             a = demo_a.detach().requires_grad_(True)
@@ -191,11 +229,7 @@ class Discriminator:
         self.opt.zero_grad(set_to_none=True)
         loss.backward()
         self.opt.step()
-        with torch.no_grad():
-            d_demo, d_gen = torch.sigmoid(demo_logit), torch.sigmoid(gen_logit)
-            accuracy = 0.5 * ((d_demo > 0.5).float().mean() + (d_gen < 0.5).float().mean())
-        return {"disc/loss": loss.detach(), "disc/d_demo": d_demo.mean(),
-                "disc/d_gen": d_gen.mean(), "disc/accuracy": accuracy}
+        return disc_metrics(loss.detach(), out, n_demo)
 
     def draw_noise(self, rng: np.random.Generator, rows: int
                    ) -> tuple[torch.Tensor, torch.Tensor] | None:

@@ -1,28 +1,35 @@
 """One learning iteration compiled whole (opt-in: `dgail train --compile`).
 
-The reference is the eager code: `DDPG.update` (DDPG+HER) and `DGAIL.learn` (D step, critic
-step, actor step). This module states the same arithmetic once more as a pure tensor function of
-the networks' parameters, their Adam moments and the batch, which `torch.compile` turns into one
-graph: every network's forward and backward pass and every Adam step, with the elementwise work
-fused between the matrix products. The parameters and moments are the modules' and optimisers'
-own tensors, updated in place, so checkpoints, resume and evaluation do not change.
-tests/test_fused.py checks it against the reference (the same losses and parameters after several
-iterations, within float32 or bfloat16 rounding: the fused kernels round and sum in another
-order). bench/bench_compile.py times it.
+The losses are not written here. DDPG's (dgail.offpolicy: `td_target`, `critic_loss`,
+`actor_loss` and its terms), the discriminator's (dgail.discriminator: `disc_step_loss`), the
+success classifier's (dgail.success: `success_loss`) and DGAIL's reward and actor terms
+(dgail.algos.dgail) are the functions the eager path runs. This module is their second
+execution: the networks as functions of the modules' own parameter tensors (an offpolicy.Nets
+of closures), each gradient by torch.func.grad, each Adam step written out as torch.optim.Adam
+computes it, so that `torch.compile` turns the whole iteration into one graph: every network's
+forward and backward pass and every Adam step, with the elementwise work fused between the
+matrix products. The parameters and moments are updated in place, so checkpoints, resume and
+evaluation do not change. tests/test_fused.py checks it against the eager path (the same losses
+and parameters after several iterations, within float32 or bfloat16 rounding: the fused kernels
+round and sum in another order). bench/bench_compile.py times it.
 
-Supported: float32 and bfloat16 hidden layers (`--matmul-dtype`), the tanh actor, every DGAIL
-option except the discriminator's gradient penalty; DDPG+HER with its action L2 term (not
-DDPGfD's BC term). Anything else is refused with the option to drop.
+Runs: float32 and bfloat16 hidden layers (`--matmul-dtype`), the tanh actor, every DGAIL option
+but one, DDPG+HER and DDPGfD with their terms. Refused, each with its reason
+(docs/methods.md, "--compile"): the discriminator's gradient penalty, which differentiates D's
+input gradient a second time (a double backward this graph does not take), and optimisers other
+than plain Adam (which the written-out step does not compute).
 """
 
 from __future__ import annotations
 
 import torch
-import torch.nn.functional as F
 from torch.func import grad
 
+from dgail.algos.dgail import actor_terms, dgail_reward, disc_generator_pairs
+from dgail.discriminator import disc_metrics, disc_step_loss, seen_action, with_noise
 from dgail.errors import DgailError
-from dgail.discriminator import disc_loss as discriminator_loss, neg_log_d, reward_from_logit
+from dgail.offpolicy import Nets, actor_loss, critic_loss, critic_metrics, td_target
+from dgail.success import success_loss, success_metrics
 
 
 # ---------------------------------------------------------------- the networks, functionally
@@ -50,6 +57,25 @@ def _state_action(params, x, action, max_action: float, dtype=torch.float32):
     if max_action != 1.0:
         action = action / max_action
     return _mlp(params, torch.cat([x, action.to(x.dtype)], dim=-1), dtype).squeeze(-1)
+
+
+def functional_nets(p: dict[str, list[torch.Tensor]], max_action: float, dtype: str,
+                    sees: str = "state-action") -> Nets:
+    """The networks of parameter lists `p` (actor, critic, their targets, and disc, success
+    where given) as the losses take them."""
+    dt = _HIDDEN_DTYPE[dtype]
+
+    def disc(x, a):
+        return _state_action(p["disc"], x, seen_action(a, sees), max_action, dt)
+
+    return Nets(actor=lambda x: _actor(p["actor"], x, max_action, dt),
+                critic=lambda x, a: _state_action(p["critic"], x, a, max_action, dt),
+                actor_target=lambda x: _actor(p["actor_target"], x, max_action, dt),
+                critic_target=lambda x, a: _state_action(p["critic_target"], x, a, max_action,
+                                                         dt),
+                disc=disc if "disc" in p else None,
+                success=(lambda x: _mlp(p["success"], x, dt).squeeze(-1)) if "success" in p
+                else None)
 
 
 # ---------------------------------------------------------------- Adam, as torch.optim.Adam
@@ -81,12 +107,9 @@ def _moments(opt: torch.optim.Optimizer) -> list[tuple[torch.Tensor, ...]]:
 def _hyper(opt: torch.optim.Optimizer) -> tuple:
     group = opt.param_groups[0]
     if group["weight_decay"] or group["amsgrad"] or group["maximize"]:
-        raise DgailError("--compile supports plain Adam only")
+        raise DgailError("--compile supports plain Adam only: the compiled graph writes out "
+                         "Adam's step without weight decay, amsgrad or maximize")
     return float(group["lr"]), tuple(float(b) for b in group["betas"]), float(group["eps"])
-
-
-def _params(net: torch.nn.Module) -> list[torch.Tensor]:
-    return list(net.parameters())
 
 
 def check_agent(agent) -> None:
@@ -94,198 +117,143 @@ def check_agent(agent) -> None:
         raise DgailError("--compile supports the DDPG (tanh) actor only")
 
 
-# ---------------------------------------------------------------- DDPG + HER
-def _ddpg_step(actor, critic, actor_t, critic_t, actor_m, critic_m, actor_hp, critic_hp,
-               x, x_next, action, reward, gamma, lo, hi, max_action, action_l2, dtype):
-    dt = _HIDDEN_DTYPE[dtype]
-    loss_c, q = _critic_step(critic, actor_t, critic_t, critic_m, critic_hp, x, x_next, action,
-                             reward, gamma, lo, hi, max_action, dt)
+def _state(named: dict[str, tuple[torch.nn.Module, torch.optim.Optimizer | None]]):
+    """(parameters, Adam moments, Adam hyperparameters) by network, those with an optimiser
+    trained."""
+    params = {name: list(net.parameters()) for name, (net, _) in named.items()}
+    moments = {name: _moments(opt) for name, (_, opt) in named.items() if opt is not None}
+    hyper = {name: _hyper(opt) for name, (_, opt) in named.items() if opt is not None}
+    return params, moments, hyper
 
-    def actor_loss(params):
-        pi = _actor(params, x, max_action, dt)
-        l2 = action_l2 * (pi / max_action).pow(2).mean()
-        return -_state_action(critic, x, pi, max_action, dt).mean() + l2, l2.detach()
 
-    actor_grads, (loss_a, l2) = grad(lambda p: _with_value(actor_loss, p), has_aux=True)(actor)
+def _adam_step(p, moments, hyper, net: str, make_nets, loss_fn):
+    """One Adam step of network `net` on loss_fn(nets) -> (loss, aux), the gradient by
+    torch.func.grad with respect to that network's parameters only; (loss, aux), detached."""
+
+    def value(params):
+        loss, aux = loss_fn(make_nets({**p, net: params}))
+        return loss, (loss.detach(), aux)
+
+    grads, (loss, aux) = grad(value, has_aux=True)(p[net])
     with torch.no_grad():
-        _adam(actor, actor_grads, actor_m, actor_hp)
-    return loss_c, q.mean(), reward.mean(), loss_a, l2
+        _adam(p[net], grads, moments[net], hyper[net])
+    return loss, aux
 
 
-def _critic_step(critic, actor_t, critic_t, critic_m, critic_hp, x, x_next, action, reward,
-                 gamma, lo, hi, max_action, dt):
-    """DDPG.critic_step: one Adam step on the TD targets r + gamma Q'(s', mu'(s')), clipped."""
+# ---------------------------------------------------------------- DDPG + HER (and DDPGfD)
+def _ddpg_step(p, moments, hyper, batch, s, terms):
+    """DDPG.update: the critic step, then the actor step on -Q(s, mu(s)) and `terms`."""
+    def make_nets(params):
+        return functional_nets(params, s["max_action"], s["dtype"])
+
+    nets = make_nets(p)
     with torch.no_grad():
-        q_next = _state_action(critic_t, x_next, _actor(actor_t, x_next, max_action, dt),
-                               max_action, dt)
-        target = (reward + gamma * q_next).clamp(lo, hi)
-
-    def critic_loss(params):
-        q = _state_action(params, x, action, max_action, dt)
-        return F.mse_loss(q, target), q.detach()
-
-    critic_grads, (loss_c, q) = grad(lambda p: _with_value(critic_loss, p), has_aux=True)(critic)
-    with torch.no_grad():
-        _adam(critic, critic_grads, critic_m, critic_hp)
-    return loss_c, q
-
-
-def _with_value(fn, params):
-    """(loss, (loss, aux)): torch.func.grad's has_aux form that also hands back the loss."""
-    loss, aux = fn(params)
-    return loss, (loss.detach(), aux)
+        target = td_target(nets, batch["x_next"], batch["reward"], s["gamma"], s["lo"], s["hi"])
+    loss_c, q = _adam_step(p, moments, hyper, "critic", make_nets,
+                           lambda nets: critic_loss(nets, batch["x"], batch["action"], target))
+    loss_a, metrics = _adam_step(p, moments, hyper, "actor", make_nets,
+                                 lambda nets: actor_loss(nets, batch, nets.actor(batch["x"]),
+                                                         terms))
+    return {**critic_metrics(loss_c, q, batch["reward"]), **metrics, "loss/actor": loss_a}
 
 
 class CompiledDDPG:
-    """DDPG.update(batch, actor_terms=[action_l2_term(w)]) as one compiled graph."""
+    """DDPG.update(batch, actor_terms=terms) as one compiled graph."""
 
-    def __init__(self, agent, action_l2: float):
+    def __init__(self, agent):
         check_agent(agent)
-        self.agent, self.action_l2 = agent, float(action_l2)
+        self.agent = agent
+        lo, hi = agent.config.resolved_target_clip()
+        self.settings = {"max_action": float(agent.spec.max_action),
+                         "dtype": agent.config.matmul_dtype, "gamma": float(agent.config.gamma),
+                         "lo": float(lo), "hi": float(hi)}
         self.step = torch.compile(_ddpg_step, dynamic=False)
 
-    def update(self, batch) -> dict[str, float]:
+    def update(self, batch, terms=()) -> dict[str, torch.Tensor]:
         a = self.agent
-        lo, hi = a.config.resolved_target_clip()
-        out = self.step(_params(a.actor), _params(a.critic), _params(a.actor_target),
-                        _params(a.critic_target), _moments(a.actor_opt), _moments(a.critic_opt),
-                        _hyper(a.actor_opt), _hyper(a.critic_opt), batch["x"], batch["x_next"],
-                        batch["action"], batch["reward"], float(a.config.gamma), float(lo),
-                        float(hi), float(a.spec.max_action), self.action_l2,
-                        a.config.matmul_dtype)
-        loss_c, q, r, loss_a, l2 = out
-        metrics = {"loss/critic": loss_c, "q/mean": q, "reward/mean": r, "loss/actor": loss_a}
-        if self.action_l2:
-            metrics["loss/action_l2"] = l2
-        return metrics
+        p, moments, hyper = _state({"actor": (a.actor, a.actor_opt),
+                                    "critic": (a.critic, a.critic_opt),
+                                    "actor_target": (a.actor_target, None),
+                                    "critic_target": (a.critic_target, None)})
+        rows = {k: batch[k] for k in ("x", "x_next", "action", "reward")}
+        return self.step(p, moments, hyper, rows, self.settings, tuple(terms))
 
 
 # ---------------------------------------------------------------- DGAIL
+def _dgail_step(p, moments, hyper, gen, demo, noise, reward, s):
+    """DGAIL.learn, the same steps in the same order."""
+    def make_nets(params):
+        return functional_nets(params, s["max_action"], s["dtype"], s["disc_sees"])
 
-def _dgail_step(actor, critic, actor_t, critic_t, disc, actor_m, critic_m, disc_m, actor_hp,
-                critic_hp, disc_hp, gen_x, gen_xn, gen_a, demo_x, demo_xn, demo_a, s):
-    ma, dt = s["max_action"], _HIDDEN_DTYPE[s["dtype"]]
-    # 1. the discriminator, eq. (12): N_d steps (the generator's pairs stored, (s, mu(s)), or
-    #    mu at the demonstration states)
-    d_gen_x, d_gen_a = gen_x, gen_a
-    if s["disc_gen_action"] != "stored":
-        if s["disc_gen_action"] == "demo-states":
-            d_gen_x = demo_x
+    nets = make_nets(p)
+    metrics = {}
+    # 1. the discriminator, eq. (12): N_d steps on the demonstrations' and the generator's pairs
+    d_gen_x, d_gen_a = disc_generator_pairs(nets, s, gen, demo)
+    d_x, d_a = torch.cat([demo["x"], d_gen_x]), torch.cat([demo["action"], d_gen_a])
+    n_demo = demo["x"].shape[0]
+    for k in range(s["disc_updates"]):
+        x_k, a_k = with_noise(d_x, d_a, None if noise is None else noise[k])
+        loss_d, logits = _adam_step(
+            p, moments, hyper, "disc", make_nets,
+            lambda nets: disc_step_loss(nets.disc, x_k, a_k, n_demo, s["pu_prior"]))
+        metrics.update(disc_metrics(loss_d, logits, n_demo))
+    if s["success_reward"]:  # the success classifier's step on the demonstrations' next states
+        loss_s, logit = _adam_step(
+            p, moments, hyper, "success", make_nets,
+            lambda nets: success_loss(nets.success, demo["x_next"], demo["success"]))
+        metrics.update(success_metrics(loss_s, logit, demo["success"]))
+    # 2. the critic on both halves, r from the current D (and C), or as given
+    x, x_next = torch.cat([gen["x"], demo["x"]]), torch.cat([gen["x_next"], demo["x_next"]])
+    action = torch.cat([gen["action"], demo["action"]])
+    n_gen = gen["x"].shape[0]
+    if reward is None:
         with torch.no_grad():
-            d_gen_a = _actor(actor, d_gen_x, ma, dt)
-    d_x, d_a = torch.cat([demo_x, d_gen_x]), torch.cat([demo_a, d_gen_a])
-    n_demo = demo_x.shape[0]
-    d_out = []
-    for _ in range(s["disc_updates"]):
-        def disc_loss(params):
-            logits = _state_action(params, d_x, d_a, ma, dt)
-            demo_l, gen_l = logits[:n_demo], logits[n_demo:]
-            return discriminator_loss(demo_l, gen_l, s["pu_prior"]), logits.detach()
-
-        disc_grads, (loss_d, logits) = grad(lambda p: _with_value(disc_loss, p),
-                                            has_aux=True)(disc)
-        with torch.no_grad():
-            _adam(disc, disc_grads, disc_m, disc_hp)
-            d_demo = torch.sigmoid(logits[:n_demo])
-            d_gen = torch.sigmoid(logits[n_demo:])
-            accuracy = 0.5 * ((d_demo > 0.5).float().mean() + (d_gen < 0.5).float().mean())
-            d_out = [loss_d, d_demo.mean(), d_gen.mean(), accuracy]
-    # 2. the critic on both halves, r = D(s, mu(s)) (or D(s, a)) from the current D
-    x, x_next = torch.cat([gen_x, demo_x]), torch.cat([gen_xn, demo_xn])
-    action = torch.cat([gen_a, demo_a])
-    n_gen = gen_x.shape[0]
+            pi_all = nets.actor(x)
+            reward = dgail_reward(nets, s, {"x": x, "x_next": x_next, "action": action}, pi_all)
     with torch.no_grad():
-        pi_all = _actor(actor, x, ma, dt)
-        judged = pi_all if s["reward_action"] == "policy" else action
-        reward = reward_from_logit(_state_action(disc, x, judged, ma, dt), s["reward_form"],
-                                   s["reward_clip"], s["log_eps"])
-    loss_c, q = _critic_step(critic, actor_t, critic_t, critic_m, critic_hp, x, x_next, action,
-                             reward, s["gamma"], s["lo"], s["hi"], ma, dt)
-
+        target = td_target(nets, x_next, reward, s["gamma"], s["lo"], s["hi"])
+    loss_c, q = _adam_step(p, moments, hyper, "critic", make_nets,
+                           lambda nets: critic_loss(nets, x, action, target))
     # 3. the actor, eq. (16), on the exploration rows (or all rows)
     rows = slice(0, n_gen) if not s["actor_on_demos"] else slice(0, x.shape[0])
-    xr, ar = x[rows], action[rows]
-    demo_part = slice(n_gen, None)  # the demonstration rows, after the exploration ones
-    im_part = {"all": slice(None), "demos": demo_part, "exploration": slice(0, n_gen)}[s["im_rows"]]
-    im_on = s["zeta2"] and (s["actor_on_demos"] or s["im_rows"] != "demos")
-
-    def actor_loss(params):
-        pi = _actor(params, xr, ma, dt)
-        loss = -s["zeta1"] * _state_action(critic, xr, pi, ma, dt).mean()
-        terms = {}
-        if im_on:  # (slices, not masks: the compiler keeps static shapes)
-            xi, pii = xr[im_part], pi[im_part]
-            im = s["zeta2"] * neg_log_d(_state_action(disc, xi, pii, ma, dt),
-                                        s["log_eps"]).mean()
-            loss, terms["loss/im"] = loss + im, im
-        if s["zeta3"]:
-            mean = pi.mean(0) if s["action_loss_mean"] == "policy" else ar.mean(0)
-            act = s["zeta3"] * (pi - mean).pow(2).sum(-1).mean()
-            loss, terms["loss/action"] = loss + act, act
-        if s["bc_weight"]:
-            pd, xd, ad = pi[demo_part], xr[demo_part], ar[demo_part]
-            error = (pd - ad).pow(2).sum(-1)
-            keep_bc = torch.ones_like(error)
-            if s["bc_q_filter"]:
-                with torch.no_grad():
-                    keep_bc = (_state_action(critic, xd, ad, ma, dt)
-                               > _state_action(critic, xd, pd, ma, dt)).float()
-            terms["bc/q_filter_pass"] = keep_bc.mean()  # 1 without the filter, as eagerly
-            bc = s["bc_weight"] * (error * keep_bc).mean()
-            loss, terms["loss/bc"] = loss + bc, bc
-        return loss, {k: v.detach() for k, v in terms.items()}
-
-    actor_grads, (loss_a, terms) = grad(lambda p: _with_value(actor_loss, p),
-                                        has_aux=True)(actor)
-    with torch.no_grad():
-        _adam(actor, actor_grads, actor_m, actor_hp)
-    return d_out, [loss_c, q.mean(), reward.mean(), loss_a], terms
+    actor_batch = {"x": x[rows], "action": action[rows]}
+    terms = actor_terms(s, lambda: n_demo)
+    loss_a, term_metrics = _adam_step(
+        p, moments, hyper, "actor", make_nets,
+        lambda nets: actor_loss(nets, actor_batch, nets.actor(actor_batch["x"]), terms,
+                                s["zeta1"]))
+    return {**metrics, **critic_metrics(loss_c, q, reward), **term_metrics, "loss/actor": loss_a}
 
 
 class CompiledDGAIL:
-    """DGAIL.learn(gen, demo) as one compiled graph."""
+    """DGAIL.learn(gen, demo, reward) as one compiled graph."""
 
     def __init__(self, trainer):
         cfg = trainer.config
         check_agent(trainer.agent)
-        if cfg.disc.sees != "state-action":
-            raise DgailError("--compile supports D(s|g, a) only: drop --compile or --disc-sees")
-        if cfg.disc.input_noise > 0:
-            raise DgailError("--compile does not support the discriminator's input noise: "
-                             "drop --compile or --disc-input-noise")
         if cfg.disc.grad_penalty > 0:
-            raise DgailError("--compile does not support the discriminator's gradient penalty: "
-                             "drop --grad-penalty or --compile")
-        if cfg.minibatch_per != "iteration":  # the graph computes each iteration's own reward
-            raise DgailError("--compile does not support --minibatch-per cycle: drop --compile "
-                             "or --minibatch-per")
+            raise DgailError("--compile does not run the discriminator's gradient penalty: it "
+                             "differentiates D's input gradient a second time, a double "
+                             "backward the compiled graph does not take; drop --grad-penalty "
+                             "or --compile")
         self.trainer = trainer
-        lo, hi = trainer.agent.config.resolved_target_clip()
-        self.settings = {
-            "max_action": float(trainer.spec.max_action), "disc_updates": int(cfg.disc_updates),
-            "reward_action": cfg.reward_action, "reward_form": cfg.disc.reward_form,
-            "pu_prior": float(cfg.disc.pu_prior), "reward_clip": float(cfg.disc.reward_clip),
-            "log_eps": float(cfg.disc.log_eps), "disc_gen_action": cfg.disc_gen_action,
-            "gamma": float(trainer.agent.config.gamma), "lo": float(lo), "hi": float(hi),
-            "actor_on_demos": bool(cfg.actor_on_demos), "zeta1": float(cfg.zeta1),
-            "zeta2": float(cfg.zeta2), "zeta3": float(cfg.zeta3), "im_rows": cfg.im_rows,
-            "action_loss_mean": cfg.action_loss_mean, "bc_weight": float(cfg.bc_weight),
-            "bc_q_filter": bool(cfg.bc_q_filter), "dtype": trainer.agent.config.matmul_dtype}
         self.step = torch.compile(_dgail_step, dynamic=False)
 
-    def learn(self, gen, demo) -> dict[str, float]:
+    def learn(self, gen, demo, reward=None) -> dict[str, torch.Tensor]:
         t = self.trainer
-        a, disc = t.agent, t.disc
-        d_out, core, terms = self.step(
-            _params(a.actor), _params(a.critic), _params(a.actor_target),
-            _params(a.critic_target), _params(disc.net), _moments(a.actor_opt),
-            _moments(a.critic_opt), _moments(disc.opt), _hyper(a.actor_opt),
-            _hyper(a.critic_opt), _hyper(disc.opt), gen["x"], gen["x_next"], gen["action"],
-            demo["x"], demo["x_next"], demo["action"], self.settings)
-        metrics = {}
-        if d_out:
-            metrics.update(zip(("disc/loss", "disc/d_demo", "disc/d_gen", "disc/accuracy"),
-                               d_out))
-        metrics.update(zip(("loss/critic", "q/mean", "reward/mean", "loss/actor"), core))
-        metrics.update(terms)
-        return metrics
+        a, disc, cfg = t.agent, t.disc, t.config
+        named = {"actor": (a.actor, a.actor_opt), "critic": (a.critic, a.critic_opt),
+                 "actor_target": (a.actor_target, None), "critic_target": (a.critic_target, None),
+                 "disc": (disc.net, disc.opt)}
+        demo_rows = {k: demo[k] for k in ("x", "x_next", "action")}
+        if t.success is not None:
+            named["success"] = (t.success.net, t.success.opt)
+            demo_rows["success"] = demo["success"]
+        p, moments, hyper = _state(named)
+        noise = None
+        if cfg.disc.input_noise > 0:  # drawn here, in the order the eager D steps draw it
+            rows = len(demo["x"]) + len(gen["x"])
+            noise = [tuple(n.to(a.device) for n in disc.draw_noise(t.rng, rows))
+                     for _ in range(cfg.disc_updates)]
+        gen_rows = {k: gen[k] for k in ("x", "x_next", "action")}
+        return self.step(p, moments, hyper, gen_rows, demo_rows, noise, reward, t.settings)

@@ -4,8 +4,13 @@ A method plugs in two things:
 - a *reward source*: `reward_fn(agent, batch, pi) -> rewards (B,)` evaluated when a batch is
   sampled, pi = mu(s) of the batch (the env's sparse reward after HER relabelling, or a
   discriminator's output), and
-- *extra actor-loss terms*: `term(agent, batch, pi_action) -> (loss, metrics)` added to -zeta1*Q
+- *extra actor-loss terms*: `term(nets, batch, pi_action) -> (loss, metrics)` added to -zeta1*Q
   (an action L2 penalty, DGAIL's IM loss and action loss, a behaviour-cloning loss, ...).
+
+The losses are written once, as functions of the networks given as callables (`Nets`):
+`td_target`, `critic_loss`, `actor_loss` and the terms. `DDPG.critic_step` and `actor_step` run
+them on the modules with autograd and torch.optim.Adam (the eager reference); `dgail.fused`
+runs the same functions on the same parameters inside one `torch.compile` graph (`--compile`).
 """
 
 from __future__ import annotations
@@ -13,7 +18,7 @@ from __future__ import annotations
 import contextlib
 import copy
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
 import torch
@@ -29,7 +34,54 @@ RewardFn = Callable[["DDPG", Batch, torch.Tensor], torch.Tensor]
 Metrics = dict[str, "torch.Tensor | float"]
 """An update's metrics: detached 0-dim tensors on the agent's device (or floats), read on the
 host once per cycle (loop.mean_metrics), so that an update never waits for a GPU."""
-ActorTerm = Callable[["DDPG", Batch, torch.Tensor], tuple[torch.Tensor, Metrics]]
+ActorTerm = Callable[["Nets", Batch, torch.Tensor], tuple[torch.Tensor, Metrics]]
+
+
+class Nets(NamedTuple):
+    """The networks a loss reads, as callables: the modules themselves (the eager path), or
+    dgail.fused's functions of the same parameter tensors (one compiled graph). actor(x) ->
+    mu(s|g); critic(x, a) and critic_target(x, a) -> Q; disc(x, a) -> D's logit, success(x) ->
+    the success classifier's logit (DGAIL's; None elsewhere)."""
+
+    actor: Callable
+    critic: Callable
+    actor_target: Callable
+    critic_target: Callable
+    disc: Callable | None = None
+    success: Callable | None = None
+
+
+# ---------------------------------------------------------------- the losses, written once
+def td_target(nets: Nets, x_next: torch.Tensor, reward: torch.Tensor, gamma: float,
+              lo: float, hi: float) -> torch.Tensor:
+    """Eq. (13)'s target r + gamma Q'(s', mu'(s')), clipped to the return's range [lo, hi]
+    (called without gradient)."""
+    q_next = nets.critic_target(x_next, nets.actor_target(x_next))
+    return (reward + gamma * q_next).clamp(lo, hi)
+
+
+def critic_loss(nets: Nets, x: torch.Tensor, action: torch.Tensor,
+                target: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(mean (Q(s, a) - target)^2, Q(s, a) detached)."""
+    q = nets.critic(x, action)
+    return F.mse_loss(q, target), q.detach()
+
+
+def critic_metrics(loss: torch.Tensor, q: torch.Tensor, reward: torch.Tensor) -> Metrics:
+    return {"loss/critic": loss, "q/mean": q.mean(), "reward/mean": reward.mean()}
+
+
+def actor_loss(nets: Nets, batch: Batch, pi: torch.Tensor, terms: Sequence[ActorTerm] = (),
+               q_weight: float = 1.0) -> tuple[torch.Tensor, Metrics]:
+    """-q_weight * mean Q(s, mu(s)) plus each term's loss, over the rows of `batch` (pi =
+    mu(s) of them); (loss, the terms' metrics)."""
+    loss = -q_weight * nets.critic(batch["x"], pi).mean()
+    metrics = {}
+    for term in terms:
+        value, term_metrics = term(nets, batch, pi)
+        loss = loss + value
+        metrics.update(term_metrics)
+    return loss, metrics
 
 
 @dataclass(frozen=True)
@@ -107,11 +159,11 @@ def env_reward(agent: "DDPG", batch: Batch, pi: torch.Tensor) -> torch.Tensor:
     return batch["reward"]
 
 
-def action_l2_term(weight: float) -> ActorTerm:
+def action_l2_term(weight: float, max_action: float) -> ActorTerm:
     """Penalty weight * mean((mu/max_action)^2), as in the HER baselines."""
 
-    def term(agent: "DDPG", batch: Batch, pi: torch.Tensor):
-        loss = weight * (pi / agent.spec.max_action).pow(2).mean()
+    def term(nets: Nets, batch: Batch, pi: torch.Tensor):
+        loss = weight * (pi / max_action).pow(2).mean()
         return loss, {"loss/action_l2": loss.detach()}
 
     return term
@@ -160,14 +212,14 @@ def bc_term(weight: float, q_filter: bool, demo_rows: Callable[[], int]) -> Acto
     nothing waits for a GPU), optionally with the Q-filter of Nair et al. (2018):
     weight * mean_demo ||mu(s) - a||^2 * [Q(s, a) > Q(s, mu(s))]."""
 
-    def term(agent: "DDPG", batch: Batch, pi: torch.Tensor):
+    def term(nets: Nets, batch: Batch, pi: torch.Tensor):
         demo = slice(len(pi) - demo_rows(), None)
         error = action_error(pi[demo], batch["action"][demo])
         keep = torch.ones_like(error)
         if q_filter:
             with torch.no_grad():
                 x, a = batch["x"][demo], batch["action"][demo]
-                keep = (agent.critic(x, a) > agent.critic(x, pi[demo])).float()
+                keep = (nets.critic(x, a) > nets.critic(x, pi[demo])).float()
         loss = weight * (error * keep).mean()
         return loss, {"loss/bc": loss.detach(), "bc/q_filter_pass": keep.mean()}
 
@@ -228,6 +280,11 @@ class DDPG:
         return _Deterministic(self)
 
     # ------------------------------------------------------------------ learning
+    @property
+    def nets(self) -> Nets:
+        """The networks as the losses take them (the modules themselves)."""
+        return Nets(self.actor, self.critic, self.actor_target, self.critic_target)
+
     def to_batch(self, sample: dict[str, np.ndarray]) -> Batch:
         """Tensors for an update: x, x_next (normalised s|g), action, and any extra arrays."""
         batch = {
@@ -269,36 +326,31 @@ class DDPG:
         """One critic step on the TD targets r + gamma Q'(s', mu'(s')), clipped to the
         return's range."""
         lo, hi = self.config.resolved_target_clip()
+        nets = self.nets
         with torch.no_grad(), self.autocast():
-            q_next = self.critic_target(batch["x_next"], self.actor_target(batch["x_next"]))
-            target = (reward + self.config.gamma * q_next).clamp(lo, hi)
+            target = td_target(nets, batch["x_next"], reward, self.config.gamma, lo, hi)
         with self.autocast():
-            q = self.critic(batch["x"], batch["action"])
-        critic_loss = F.mse_loss(q, target)
+            loss, q = critic_loss(nets, batch["x"], batch["action"], target)
         self.critic_opt.zero_grad(set_to_none=True)
-        critic_loss.backward()
+        loss.backward()
         self.critic_opt.step()
-        return {"loss/critic": critic_loss.detach(), "q/mean": q.detach().mean(),
-                "reward/mean": reward.mean()}
+        return critic_metrics(loss.detach(), q, reward)
 
     def actor_step(self, batch: Batch, pi: torch.Tensor, actor_terms: Sequence[ActorTerm] = (),
-                   q_weight: float = 1.0,
-                   actor_rows: torch.Tensor | slice | None = None) -> Metrics:
+                   q_weight: float = 1.0, actor_rows: torch.Tensor | slice | None = None,
+                   nets: Nets | None = None) -> Metrics:
         """One actor step on -q_weight * Q(s, mu(s)) plus the extra terms, over `actor_rows`
-        of the batch (all rows if None); `pi` is policy_actions(batch)."""
+        of the batch (all rows if None); `pi` is policy_actions(batch); `nets`: the networks
+        the terms read (default: this agent's)."""
         if actor_rows is not None:
             batch, pi = {k: v[actor_rows] for k, v in batch.items()}, pi[actor_rows]
-        metrics = {}
         with self.autocast(), frozen(self.critic):
-            actor_loss = -q_weight * self.critic(batch["x"], pi).mean()
-            for term in actor_terms:
-                loss, term_metrics = term(self, batch, pi)
-                actor_loss = actor_loss + loss
-                metrics.update(term_metrics)
+            loss, metrics = actor_loss(self.nets if nets is None else nets, batch, pi,
+                                       actor_terms, q_weight)
         self.actor_opt.zero_grad(set_to_none=True)
-        actor_loss.backward()
+        loss.backward()
         self.actor_opt.step()
-        metrics["loss/actor"] = actor_loss.detach()
+        metrics["loss/actor"] = loss.detach()
         return metrics
 
     def bc_step(self, batch: Batch) -> torch.Tensor:

@@ -63,9 +63,9 @@ def builtin_demos(task: str, wanted: int | None, say: Callable[[str], None] = la
         getattr(on_batch, "stop", lambda: None)()
 
 
-SUCCESS_BONUS_CLASHES = (("demo_relabel", "--demo-relabel"), ("compile_updates", "--compile"))
-"""The options the success bonus does not combine with (DGAILConfig and DGAIL refuse them): where
-the user gives one, the bonus's default is left out and that is said."""
+SUCCESS_BONUS_CLASHES = (("demo_relabel", "--demo-relabel"),)
+"""The options the success bonus does not combine with (DGAILConfig refuses them): where the
+user gives one, the bonus's default is left out and that is said."""
 
 
 def resolve_training(method: str = "dgail", demos: str | Path | None = None,

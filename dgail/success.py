@@ -33,20 +33,36 @@ class SuccessClassifier:
 
     def update(self, x: torch.Tensor, label: torch.Tensor, autocast=None) -> dict[str, torch.Tensor]:
         """One step of binary cross-entropy on normalised inputs `x` and 0/1 labels."""
-        with autocast if autocast is not None else torch.autocast("cpu", enabled=False):
-            logit = self.logits(x)
-        loss = F.binary_cross_entropy_with_logits(logit.float(), label.float())
+        context = autocast if autocast is not None else torch.autocast("cpu", enabled=False)
+
+        def logits(x):
+            with context:
+                return self.logits(x)
+
+        loss, logit = success_loss(logits, x, label)
         self.opt.zero_grad(set_to_none=True)
         loss.backward()
         self.opt.step()
-        with torch.no_grad():
-            accuracy = ((logit > 0).float() == label.float()).float().mean()
-        return {"success/loss": loss.detach(), "success/accuracy": accuracy,
-                "success/positive": label.float().mean()}
+        return success_metrics(loss.detach(), logit, label)
 
     @torch.no_grad()
     def prob(self, x: torch.Tensor) -> torch.Tensor:
         return torch.sigmoid(self.logits(x).float())
+
+
+def success_loss(logits, x: torch.Tensor, label: torch.Tensor
+                 ) -> tuple[torch.Tensor, torch.Tensor]:
+    """The classifier's loss, binary cross-entropy of `logits(x)` against the 0/1 labels;
+    (loss, the logits detached). Written once: SuccessClassifier.update and dgail.fused run it."""
+    logit = logits(x)
+    return F.binary_cross_entropy_with_logits(logit.float(), label.float()), logit.detach()
+
+
+def success_metrics(loss: torch.Tensor, logit: torch.Tensor, label: torch.Tensor) -> dict:
+    with torch.no_grad():
+        accuracy = ((logit > 0).float() == label.float()).float().mean()
+        return {"success/loss": loss, "success/accuracy": accuracy,
+                "success/positive": label.float().mean()}
 
 
 def demo_success_labels(is_success: np.ndarray, ep: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -1,9 +1,15 @@
-"""The compiled learning iteration (dgail.fused, `--compile`) against the eager reference: the
-same metrics and parameters after four iterations, within float32 rounding (the fused kernels
-sum in another order): metrics within rtol 1e-4, Adam moments within rtol 1e-3 or 1e-6
-absolute (the BC weight of 1000 scales their rounding), parameters
-within 1e-4 absolute, a tenth of one Adam step at lr 1e-3 (Adam divides each gradient by its
-running size, so where a gradient is ~0 its rounding moves the step by up to a few % of lr)."""
+"""The compiled learning iteration (dgail.fused, `--compile`) against the eager path: both run
+the same loss functions, on the same parameters (the eager one with autograd and
+torch.optim.Adam, the compiled one with torch.func.grad and Adam written out in one graph).
+
+On each default combination (`dgail train`'s defaults for an expert file, for a keyboard-style
+file, which add the success bonus, and for 25 demonstrations) the two agree within 1e-6
+(float32): every metric of the first iteration and the parameters after it, then each metric
+of the following iterations. On the other options, over four iterations: metrics within rtol
+1e-4, Adam moments within rtol 1e-3 or 1e-6 absolute (the BC weight of 1000 scales their
+rounding), parameters within 1e-4 absolute, a tenth of one Adam step at lr 1e-3 (Adam divides
+each gradient by its running size, so where a gradient is ~0 its rounding moves the step by up to
+a few % of lr: the fused kernels sum in another order)."""
 
 import numpy as np
 import pytest
@@ -40,17 +46,34 @@ def _compare(ref_metrics, fused_metrics, ref_state, fused_state):
                                    msg=lambda m, key=key: f"{key}: {m}")
 
 
-def _trainers(method, tmp_path, demo_file, options):
+@pytest.fixture(scope="module")
+def keyboard_file(tmp_path_factory):
+    """Twelve real push episodes of the keyboard-style demonstrator (slow; some fail)."""
+    from dgail.data.record import RecordConfig, record_demos
+
+    path = tmp_path_factory.mktemp("kbd") / "keyboard.h5"
+    return record_demos(RecordConfig("push", 12, expert="keyboard", n_envs=12, workers=0), path)
+
+
+def _trainers(method, tmp_path, demo_file, options, make_config=None):
+    """(eager, compiled) trainers of `method` with TINY and `options` (or make_config(compiled)'s
+    config), their replays holding the demonstrations' episodes."""
     made = []
     for compiled in (False, True):
-        config = build_config(method, "push", {**TINY, **options, "compile_updates": compiled},
-                              demos="x")
+        config = (make_config(compiled) if make_config is not None else
+                  build_config(method, "push", {**TINY, **options, "compile_updates": compiled},
+                               demos="x"))
         if method == "dgail":
             from dgail.algos.dgail import DGAIL
 
             trainer = DGAIL(config.resolved(), RunDir.create(tmp_path / f"r{compiled}",
                                                              to_dict(config)),
                             read_demos(demo_file))
+        elif method == "ddpgfd":
+            from dgail.algos.ddpgfd import DDPGfD
+
+            trainer = DDPGfD(config, RunDir.create(tmp_path / f"r{compiled}", to_dict(config)),
+                             read_demos(demo_file))
         else:
             from dgail.algos.ddpg_her import DDPGHER
 
@@ -96,22 +119,105 @@ def test_compiled_dgail_with_d_on_the_demonstration_states_matches_the_eager_ref
                                          "disc_gen_action": "demo-states"}, iterations=2)
 
 
-def _compare_dgail(tmp_path, demo_file, options, iterations):
-    ref, fused = _trainers("dgail", tmp_path, demo_file, options)
+def _run_dgail(ref, fused, iterations, after=None):
+    """Both trainers' metrics per iteration and their states (after `after` iterations if
+    given, else at the end), from the same batches."""
     assert fused.compiled is not None and ref.compiled is None
     results = []
     for trainer in (ref, fused):
         trainer.rng = np.random.default_rng(4)
-        metrics = [trainer.learn(gen, demo) for gen, demo in trainer.sample_batches(iterations)]
         nets = {**trainer.agent.modules(), "disc": trainer.disc.net}
         trainer._opts = {"disc": trainer.disc.opt}
-        results.append((metrics, _state(trainer, nets)))
+        if trainer.success is not None:
+            nets["success"], trainer._opts["success"] = trainer.success.net, trainer.success.opt
+        batches = trainer.sample_batches(iterations)
+        if trainer.config.minibatch_per == "cycle":  # one minibatch and its reward, N times
+            gen, demo = batches[0]
+            reward = trainer.reward_of(trainer.joined(gen, demo))
+            batches = [(gen, demo)] * iterations
+        else:
+            reward = None
+        metrics, state = [], None
+        for i, (gen, demo) in enumerate(batches):
+            metrics.append(trainer.learn(gen, demo, reward))
+            if i + 1 == after:
+                state = _state(trainer, nets)
+        results.append((metrics, state if state is not None else _state(trainer, nets)))
+    return results
+
+
+def _compare_dgail(tmp_path, demo_file, options, iterations):
+    results = _run_dgail(*_trainers("dgail", tmp_path, demo_file, options), iterations)
     _compare(results[0][0], results[1][0], results[0][1], results[1][1])
 
 
+DEFAULT_FILES = ("expert", "keyboard", "25 demos")
+
+
+def _default_config(kind, compiled, keyboard_file):
+    """`dgail train`'s config for a file of `kind` (TINY's loop, batches of 64, float32)."""
+    from dgail.resolve import resolve_training
+
+    options = {**TINY, "compile_updates": compiled}
+    if kind == "expert":  # 10 000 push episodes or more: the dgail train defaults alone
+        return build_config("dgail", "push", options, demos="x")
+    if kind == "25 demos":  # fewer than 10 000: the few-demonstration defaults too
+        return build_config("dgail", "push", options, demos="x", n_demos=25)
+    # the keyboard-style demonstrator's: idle steps skipped, the success bonus (and, 12 of
+    # them, the few-demonstration defaults)
+    plan = resolve_training("dgail", keyboard_file, epochs=1, seed=0, **options)
+    assert plan.config.success_reward > 0 and plan.config.demo_idle == "skip"
+    return plan.config
+
+
 @pytest.mark.slow
-def test_compiled_ddpg_her_updates_match_the_eager_reference(tmp_path, demo_file):
-    ref, fused = _trainers("ddpg-her", tmp_path, demo_file, {})
+@pytest.mark.parametrize("kind", DEFAULT_FILES)
+def test_compiled_dgail_agrees_with_the_eager_path_on_each_default_combination(
+        tmp_path, demo_file, keyboard_file, kind):
+    """Within 1e-6 (float32): the first iteration's metrics and the parameters and Adam
+    moments after it, then the metrics of three more iterations."""
+    file = keyboard_file if kind == "keyboard" else demo_file
+    ref, fused = _trainers("dgail", tmp_path, file, {},
+                           lambda compiled: _default_config(kind, compiled, keyboard_file))
+    assert (ref.success is not None) == (kind == "keyboard")
+    (ref_metrics, ref_state), (fused_metrics, fused_state) = _run_dgail(ref, fused, 4, after=1)
+    for ref_m, fused_m in zip(ref_metrics, fused_metrics):
+        assert ref_m.keys() == fused_m.keys()
+        for key in ref_m:
+            assert float(fused_m[key]) == pytest.approx(float(ref_m[key]), rel=1e-6, abs=1e-6), key
+    assert ref_state.keys() == fused_state.keys()
+    for key in ref_state:
+        torch.testing.assert_close(fused_state[key], ref_state[key], rtol=1e-6, atol=1e-6,
+                                   msg=lambda m, key=key: f"{key}: {m}")
+
+
+@pytest.mark.slow
+def test_compiled_dgail_runs_the_options_it_once_refused(tmp_path, demo_file):
+    """D(s|g) (`--disc-sees state`), instance noise on D's inputs (drawn on the host in the
+    eager order) and Algorithm 1's one minibatch and reward per cycle (`--minibatch-per
+    cycle`), together."""
+    _compare_dgail(tmp_path, demo_file, {"bc_weight": 1000.0, "im_rows": "demos",
+                                         "pretrain_steps": 0, "disc_sees": "state",
+                                         "disc_input_noise": 0.1, "minibatch_per": "cycle",
+                                         "disc_updates": 2}, iterations=4)
+
+
+def test_the_gradient_penalty_is_refused_with_its_reason(tmp_path, demo_file):
+    from dgail.errors import DgailError
+
+    with pytest.raises(DgailError, match="gradient penalty: it differentiates D's input "
+                                         "gradient a second time"):
+        _trainers("dgail", tmp_path, demo_file, {"grad_penalty": 10.0})
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method,options", [
+    ("ddpg-her", {}),
+    ("ddpgfd", {"bc_weight": 1000.0, "q_filter": True}),  # DDPGfD's BC term with the Q-filter
+])
+def test_compiled_ddpg_her_updates_match_the_eager_reference(tmp_path, demo_file, method,
+                                                             options):
+    ref, fused = _trainers(method, tmp_path, demo_file, options)
     results = []
     for trainer in (ref, fused):
         trainer.rng = np.random.default_rng(4)

@@ -369,8 +369,10 @@ def test_the_success_bonus_is_a_default_only_where_demonstrations_fail(keyboard_
     assert resolve_training("dgail", keyboard_file, epochs=1, seed=0,
                             demo_failures="relabel").config.success_reward == 0.0
     plan = resolve_training("dgail", keyboard_file, epochs=1, seed=0, compile_updates=True)
+    assert plan.config.success_reward == 20.0  # the compiled iteration runs the bonus too
+    plan = resolve_training("dgail", keyboard_file, epochs=1, seed=0, demo_relabel=0.5)
     assert plan.config.success_reward == 0.0
-    assert any("--compile do not combine with the success bonus" in line
+    assert any("--demo-relabel do not combine with the success bonus" in line
                for line in plan.choices), plan.choices
     # without --epochs such a run is SUCCESS_BONUS_EPOCHS long (said), still with its early stop;
     # a user's length wins, and a file without the bonus keeps LoopConfig's 50

@@ -81,8 +81,8 @@ def test_ddpg_gail_has_no_im_or_action_loss_and_no_demos_in_the_actor_loss(tmp_p
     seen = []
     real = DDPG.actor_step
 
-    def actor_step(self, batch, pi, actor_terms, q_weight, actor_rows):
-        metrics = real(self, batch, pi, actor_terms, q_weight, actor_rows)
+    def actor_step(self, batch, pi, actor_terms, q_weight, actor_rows, **kw):
+        metrics = real(self, batch, pi, actor_terms, q_weight, actor_rows, **kw)
         seen.append((len(batch["x"]), len(batch["x"][actor_rows]), metrics))
         return metrics
 

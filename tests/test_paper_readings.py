@@ -42,6 +42,13 @@ def test_saturating_log_has_no_gradient_below_its_threshold_and_is_exact_above()
                                torch.sigmoid(torch.tensor([-40.0])))
 
 
+def _im_loss(trainer, batch, pi):
+    """The trainer's IM loss on `batch` (the actor's rows, all exploration) and pi = mu(s)."""
+    from dgail.algos.dgail import im_term
+
+    return im_term(trainer.settings, lambda: 0)(trainer.nets, batch, pi)
+
+
 def test_the_im_loss_reads_the_saturating_log(tmp_path, demo_file):
     trainer = make_trainer(tmp_path, demo_file, disc=DiscriminatorConfig(log_eps=1e-8))
     gen, _ = gen_and_demo(trainer, demo_file)
@@ -50,13 +57,13 @@ def test_the_im_loss_reads_the_saturating_log(tmp_path, demo_file):
     pi = trainer.agent.actor(gen["x"]).detach().requires_grad_(True)
     logits = trainer.disc.logits(gen["x"], pi.detach()).detach()
     assert torch.all(logits < np.log(1e-8))
-    loss, _ = trainer._im_loss(trainer.agent, {**gen, "is_demo": torch.zeros(len(pi))}, pi)
+    loss, _ = _im_loss(trainer, {**gen, "is_demo": torch.zeros(len(pi))}, pi)
     loss.backward()
     assert torch.all(pi.grad == 0)  # every row past the clip: the IM loss gives no gradient
     exact = make_trainer(tmp_path, demo_file, name="exact")
     exact.disc.net.load_state_dict(trainer.disc.net.state_dict())
     pi.grad = None
-    loss, _ = exact._im_loss(exact.agent, {**gen, "is_demo": torch.zeros(len(pi))}, pi)
+    loss, _ = _im_loss(exact, {**gen, "is_demo": torch.zeros(len(pi))}, pi)
     loss.backward()
     assert pi.grad.abs().sum() > 0  # the exact -log D pushes on the same rows
 
@@ -132,12 +139,13 @@ def test_minibatch_per_cycle_reuses_one_minibatch_and_the_reward_computed_before
         assert all(not torch.equal(x, x0) for x, _ in rest)
 
 
-def test_minibatch_per_cycle_refuses_the_compiled_update(tmp_path, demo_file):
+def test_minibatch_per_cycle_is_checked(tmp_path, demo_file):
+    """(It compiles too: the cycle's reward is an input of the compiled iteration, test_fused.)"""
     from dgail.offpolicy import DDPGConfig
 
-    with pytest.raises(DgailError, match="--minibatch-per cycle"):
-        make_trainer(tmp_path, demo_file, ddpg=DDPGConfig(compile_updates=True),
-                     minibatch_per="cycle")
+    trainer = make_trainer(tmp_path, demo_file, ddpg=DDPGConfig(compile_updates=True),
+                           minibatch_per="cycle")
+    assert trainer.compiled is not None
     with pytest.raises(DgailError, match="minibatch_per must be one of"):
         make_trainer(tmp_path, demo_file, name="bad", minibatch_per="episode")
 
@@ -209,13 +217,14 @@ def test_a_state_only_discriminator_ignores_the_action(tmp_path, demo_file):
     torch.testing.assert_close(trainer.disc.reward(gen["x"], gen["action"]),
                                trainer.disc.reward(gen["x"], torch.zeros_like(gen["action"])))
     pi = trainer.agent.actor(gen["x"]).detach().requires_grad_(True)
-    loss, _ = trainer._im_loss(trainer.agent, {**gen, "is_demo": torch.ones(len(pi))}, pi)
+    loss, _ = _im_loss(trainer, {**gen, "is_demo": torch.ones(len(pi))}, pi)
     assert not loss.requires_grad  # -log D(s|g) does not depend on the actor's action
     seeing = make_trainer(tmp_path, demo_file, name="sees-action")  # D(s|g, a): it does judge a
     assert not torch.equal(seeing.disc.logits(gen["x"], gen["action"]),
                            seeing.disc.logits(gen["x"], -gen["action"]))
-    with pytest.raises(DgailError, match="disc-sees"):
-        make_trainer(tmp_path, demo_file, name="compiled", ddpg=DDPGConfig(compile_updates=True),
-                     disc=DiscriminatorConfig(sees="state"))
+    compiled = make_trainer(tmp_path, demo_file, name="compiled",  # compiles too (test_fused)
+                            ddpg=DDPGConfig(compile_updates=True),
+                            disc=DiscriminatorConfig(sees="state"))
+    assert compiled.compiled is not None
     with pytest.raises(DgailError, match="what D sees"):
         DiscriminatorConfig(sees="action")

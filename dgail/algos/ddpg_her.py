@@ -52,12 +52,14 @@ class DDPGHER(Trainer):
         super().__init__(config, run)
         self.compute_reward = RewardFn(self.loop.task)
         self.future_p = her_future_probability(config.her_k)
-        self.actor_terms = [action_l2_term(config.action_l2)] if config.action_l2 else []
+        self.actor_terms = ([action_l2_term(config.action_l2, self.spec.max_action)]
+                            if config.action_l2 else [])
         self.update = lambda batch: self.agent.update(batch, actor_terms=self.actor_terms)
-        if self.loop.ddpg.compile_updates:
+        if self.loop.ddpg.compile_updates:  # the same losses in one compiled graph (dgail.fused)
             from dgail.fused import CompiledDDPG
 
-            self.update = CompiledDDPG(self.agent, config.action_l2).update
+            compiled = CompiledDDPG(self.agent)
+            self.update = lambda batch: compiled.update(batch, self.actor_terms)
 
     def cycle(self) -> dict[str, float]:
         cfg = self.config

@@ -70,9 +70,6 @@ class DDPGfD(DDPGHER):
         self.use_demos(demos, config.num_demos)
         self.demo_batch = max(1, int(round(config.batch_size * config.demo_ratio)))
         if config.bc_weight > 0:
-            if self.loop.ddpg.compile_updates:
-                raise DgailError("--compile does not run DDPGfD's BC term: drop --compile or "
-                                 "--bc-weight")
             self.actor_terms = [*self.actor_terms, bc_term(config.bc_weight, config.q_filter,
                                                            demo_rows=lambda: self.demo_batch)]
 

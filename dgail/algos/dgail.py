@@ -13,6 +13,11 @@ Per cycle (an "episode" of Algorithm 1, batched over n_envs environments):
           -zeta1 Q(s, mu(s)) - zeta2 log D(s, mu(s)) + zeta3 ||mu(s) - mean_batch mu||^2;
   one soft target update (delta = 1 - polyak).
 The environment's reward is never read: it is used only by the evaluation's success rate.
+
+One learning iteration is written once, top to bottom in `DGAIL.learn`, its losses as the
+functions below (and dgail.offpolicy's, dgail.discriminator's, dgail.success's): the eager path
+runs them on the modules with autograd and torch.optim.Adam; `--compile` (dgail.fused) runs the
+same functions on the same parameters inside one torch.compile graph.
 """
 
 from __future__ import annotations
@@ -24,9 +29,10 @@ import torch
 from dgail.configs import check_probability
 from dgail.data.imperfect import check_demo_handling
 from dgail.data import Demos
-from dgail.discriminator import Discriminator, DiscriminatorConfig
+from dgail.discriminator import (Discriminator, DiscriminatorConfig, neg_log_d,
+                                 reward_from_logit)
 from dgail.errors import DgailError
-from dgail.offpolicy import bc_term, split_batch
+from dgail.offpolicy import ActorTerm, Nets, bc_term, split_batch
 from dgail.success import SuccessClassifier, demo_success_labels
 from dgail.symmetry import check_rotation
 from dgail.loop import LoopConfig, Trainer, mean_metrics
@@ -173,6 +179,92 @@ class DGAILConfig:
         return replace(self, loop=replace(self.loop, ddpg=ddpg))
 
 
+# ---------------------------------------------------------------- the losses, written once
+# `s` is DGAIL.settings (plain values), `nets` an offpolicy.Nets: the modules (DGAIL.learn) or
+# dgail.fused's functions of their parameters (one compiled graph).
+def loss_settings(config: DGAILConfig, max_action: float) -> dict:
+    """The values the losses read, from the config (one dict: the compiled graph is specialised
+    on them)."""
+    ddpg, disc = config.loop.ddpg, config.disc
+    lo, hi = ddpg.resolved_target_clip()
+    return {
+        "max_action": float(max_action), "dtype": ddpg.matmul_dtype, "gamma": float(ddpg.gamma),
+        "lo": float(lo), "hi": float(hi), "disc_updates": int(config.disc_updates),
+        "disc_gen_action": config.disc_gen_action, "disc_sees": disc.sees,
+        "pu_prior": float(disc.pu_prior), "reward_action": config.reward_action,
+        "reward_form": disc.reward_form, "reward_clip": float(disc.reward_clip),
+        "log_eps": float(disc.log_eps), "success_reward": float(config.success_reward),
+        "actor_on_demos": bool(config.actor_on_demos), "zeta1": float(config.zeta1),
+        "zeta2": float(config.zeta2), "zeta3": float(config.zeta3), "im_rows": config.im_rows,
+        "action_loss_mean": config.action_loss_mean, "bc_weight": float(config.bc_weight),
+        "bc_q_filter": bool(config.bc_q_filter)}
+
+
+def disc_generator_pairs(nets: Nets, s: dict, gen: dict, demo: dict):
+    """Eq. (12)'s generator pairs for D: (s, a_stored), (s, mu(s)) or (s_demo, mu(s_demo)), the
+    actor's action detached (DGAILConfig.disc_gen_action)."""
+    x, action = gen["x"], gen["action"]
+    if s["disc_gen_action"] != "stored":
+        if s["disc_gen_action"] == "demo-states":
+            x = demo["x"]
+        with torch.no_grad():
+            action = nets.actor(x)
+    return x, action
+
+
+def dgail_reward(nets: Nets, s: dict, batch: dict, pi: torch.Tensor | None) -> torch.Tensor:
+    """Eq. (15): r = D(s|g, mu(s|g)) (`pi`: mu(s), detached) or D(s|g, a) of the replayed pair
+    (reward_action 'stored'), in the configured form, plus lambda * C(s'|g) with the success
+    bonus (called without gradient)."""
+    action = batch["action"] if s["reward_action"] == "stored" else pi
+    reward = reward_from_logit(nets.disc(batch["x"], action), s["reward_form"],
+                               s["reward_clip"], s["log_eps"])
+    if s["success_reward"]:
+        reward = reward + s["success_reward"] * torch.sigmoid(nets.success(batch["x_next"]))
+    return reward
+
+
+def im_term(s: dict, demo_rows) -> ActorTerm:
+    """The IM loss zeta2 * mean(-log D(s, mu(s))) over the `im_rows` of the actor rows (the
+    exploration rows, then, with actor_on_demos, the last demo_rows() demonstration rows:
+    slices, not masks, so that nothing waits for a GPU and the compiled graph keeps static
+    shapes)."""
+
+    def term(nets: Nets, batch: dict, pi: torch.Tensor):
+        x = batch["x"]
+        n_gen = len(x) - demo_rows() if s["actor_on_demos"] else len(x)
+        keep = {"all": slice(None), "demos": slice(n_gen, None),
+                "exploration": slice(0, n_gen)}[s["im_rows"]]
+        loss = s["zeta2"] * neg_log_d(nets.disc(x[keep], pi[keep]), s["log_eps"]).mean()
+        return loss, {"loss/im": loss.detach()}
+
+    return term
+
+
+def action_term(s: dict) -> ActorTerm:
+    """The action loss zeta3 * mean ||mu(s) - mean mu||^2 (or around the stored actions' mean)."""
+
+    def term(nets: Nets, batch: dict, pi: torch.Tensor):
+        mean = pi.mean(0) if s["action_loss_mean"] == "policy" else batch["action"].mean(0)
+        loss = s["zeta3"] * (pi - mean).pow(2).sum(-1).mean()
+        return loss, {"loss/action": loss.detach()}
+
+    return term
+
+
+def actor_terms(s: dict, demo_rows) -> list[ActorTerm]:
+    """Eq. (16)'s terms beside -zeta1 Q, those that are on: the IM loss (unless its rows are the
+    demonstrations' and the actor loss has none), the action loss, the BC loss."""
+    terms = []
+    if s["zeta2"] and (s["actor_on_demos"] or s["im_rows"] != "demos"):
+        terms.append(im_term(s, demo_rows))
+    if s["zeta3"]:
+        terms.append(action_term(s))
+    if s["bc_weight"]:
+        terms.append(bc_term(s["bc_weight"], s["bc_q_filter"], demo_rows))
+    return terms
+
+
 class DGAIL(Trainer):
     method = "dgail"
 
@@ -183,13 +275,11 @@ class DGAIL(Trainer):
                                   device=self.agent.device)
         self.demo_batch = max(1, int(round(config.batch_size * config.demo_ratio)))
         self.demo_rows = self.demo_batch  # the demonstration rows of the batch `learn` is on
-        self.actor_terms = [self._im_loss, self._action_loss]
-        if config.bc_weight > 0:
-            if not config.actor_on_demos:
-                raise DgailError("bc_weight needs the actor loss on demonstration rows "
-                                 "(actor_on_demos)")
-            self.actor_terms.append(bc_term(config.bc_weight, config.bc_q_filter,
-                                            demo_rows=lambda: self.demo_rows))
+        if config.bc_weight > 0 and not config.actor_on_demos:
+            raise DgailError("bc_weight needs the actor loss on demonstration rows "
+                             "(actor_on_demos)")
+        self.settings = loss_settings(config, self.spec.max_action)
+        self.actor_terms = actor_terms(self.settings, demo_rows=lambda: self.demo_rows)
         self.success = None
         if config.success_reward > 0:
             share = float(self.demo_is_success.mean())
@@ -203,11 +293,17 @@ class DGAIL(Trainer):
                                              device=self.agent.device)
         self.compiled = None
         if self.loop.ddpg.compile_updates:
-            if self.success is not None:
-                raise DgailError("--compile does not support --success-reward: drop one")
             from dgail.fused import CompiledDGAIL
 
             self.compiled = CompiledDGAIL(self)
+
+    @property
+    def nets(self) -> Nets:
+        """The networks as the losses take them: the modules (D and C without weight
+        gradients: the losses other than their own read them so)."""
+        return self.agent.nets._replace(
+            disc=self.disc.frozen_logits,
+            success=self.success.logits if self.success is not None else None)
 
     # ------------------------------------------------------------------ one cycle
     def cycle(self) -> dict[str, float]:
@@ -256,32 +352,26 @@ class DGAIL(Trainer):
         """Eq. (15): r = D(s|g, mu(s|g)) from the current D and actor (`pi`: mu(s) if already
         computed), or D(s|g, a_stored) of the replayed pair."""
         with torch.no_grad(), self.agent.autocast():
-            if self.config.reward_action == "stored":
-                action = batch["action"]
-            else:
-                action = self.agent.actor(batch["x"]) if pi is None else pi.detach()
-            reward = self.disc.reward(batch["x"], action).float()
-            if self.success is not None:
-                reward = reward + self.config.success_reward * self.success.prob(batch["x_next"])
-            return reward
+            if self.config.reward_action != "stored":
+                pi = self.agent.actor(batch["x"]) if pi is None else pi.detach()
+            return dgail_reward(self.nets, self.settings, batch, pi)
 
     def learn(self, gen: dict, demo: dict, reward: torch.Tensor | None = None
               ) -> dict[str, float]:
         """One learning iteration on B exploration pairs `gen` and B demonstration pairs `demo`;
         `reward` (the critic's rows, exploration then demonstration) fixed by the caller, or
         None: computed from the D this iteration has just updated."""
-        if self.compiled is not None:  # the same arithmetic as one compiled graph (dgail.fused)
-            return self.compiled.learn(gen, demo)
-        cfg, agent = self.config, self.agent
+        self.demo_rows = len(demo["x"])
+        if self.compiled is not None:  # the same losses in one compiled graph (dgail.fused)
+            return self.compiled.learn(gen, demo, reward)
+        cfg, agent, nets = self.config, self.agent, self.nets
         # 1. the discriminator, eq. (12): N_d steps, demonstrations towards 1, the generator's
         #    pairs towards 0
         metrics = {}
         gen_x, gen_action = gen["x"], gen["action"]
-        if cfg.disc_gen_action != "stored" and cfg.disc_updates:
-            if cfg.disc_gen_action == "demo-states":
-                gen_x = demo["x"]
-            with torch.no_grad(), agent.autocast():
-                gen_action = agent.actor(gen_x).float()
+        if cfg.disc_updates:
+            with agent.autocast():
+                gen_x, gen_action = disc_generator_pairs(nets, self.settings, gen, demo)
         for _ in range(cfg.disc_updates):
             metrics = self.disc.update(demo["x"], demo["action"], gen_x, gen_action,
                                        agent.autocast(), self.rng)
@@ -289,7 +379,6 @@ class DGAIL(Trainer):
             metrics.update(self.success.update(demo["x_next"], demo["success"],
                                                agent.autocast()))
         batch = self.joined(gen, demo)
-        self.demo_rows = len(demo["x"])
         # 2. the critic, eqs. (13)-(15), on both halves: r = D(s|g, mu(s|g)) from the current
         #    D, never stored (or D(s|g, a) of the replayed pair)
         pi = agent.policy_actions(batch)
@@ -299,33 +388,9 @@ class DGAIL(Trainer):
         # 3. the actor, eq. (16): -zeta1 Q(s, mu(s)) - zeta2 log D(s, mu(s)) + zeta3 ||mu(s) -
         #    mean mu||^2 (+ the BC term), on the exploration half (or both halves)
         rows = None if cfg.actor_on_demos else slice(0, len(gen["x"]))
-        metrics.update(agent.actor_step(batch, pi, self.actor_terms, cfg.zeta1, rows))
+        metrics.update(agent.actor_step(batch, pi, self.actor_terms, cfg.zeta1, rows,
+                                        nets=nets))
         return metrics
-
-    # ------------------------------------------------------------------ actor-loss terms
-    def _im_loss(self, agent, batch, pi):
-        """The IM loss zeta2 * mean(-log D(s, mu(s))) over the `im_rows` of the actor rows."""
-        if self.config.zeta2 == 0:
-            return torch.zeros((), device=pi.device), {}
-        x, cfg = batch["x"], self.config
-        if cfg.im_rows != "all":
-            # the actor rows are the exploration rows, then (actor_on_demos) the demo_batch
-            # demonstration rows: slices, not masks, so that nothing waits for a GPU
-            n_gen = len(x) - self.demo_rows if cfg.actor_on_demos else len(x)
-            keep = slice(n_gen, None) if cfg.im_rows == "demos" else slice(0, n_gen)
-            x, pi = x[keep], pi[keep]
-            if len(x) == 0:
-                return torch.zeros((), device=pi.device), {}
-        loss = cfg.zeta2 * self.disc.neg_log_d(x, pi).mean()
-        return loss, {"loss/im": loss.detach()}
-
-    def _action_loss(self, agent, batch, pi):
-        """The action loss zeta3 * mean ||mu(s) - mean mu||^2 (or around the stored actions' mean)."""
-        if self.config.zeta3 == 0:
-            return torch.zeros((), device=pi.device), {}
-        mean = pi.mean(0) if self.config.action_loss_mean == "policy" else batch["action"].mean(0)
-        loss = self.config.zeta3 * (pi - mean).pow(2).sum(-1).mean()
-        return loss, {"loss/action": loss.detach()}
 
     # ------------------------------------------------------------------ before the first epoch
     def pretrain(self, callbacks):
