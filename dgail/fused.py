@@ -16,8 +16,9 @@ round and sum in another order). bench/bench_compile.py times it.
 Runs: float32 and bfloat16 hidden layers (`--matmul-dtype`), the tanh actor, every DGAIL option
 but one, DDPG+HER and DDPGfD with their terms. Refused, each with its reason
 (docs/methods.md, "--compile"): the discriminator's gradient penalty, which differentiates D's
-input gradient a second time (a double backward this graph does not take), and optimisers other
-than plain Adam (which the written-out step does not compute).
+input gradient a second time (a double backward this graph does not take), optimisers other
+than plain Adam (which the written-out step does not compute) and an actor other than DDPG's
+tanh one.
 """
 
 from __future__ import annotations
@@ -114,7 +115,8 @@ def _hyper(opt: torch.optim.Optimizer) -> tuple:
 
 def check_agent(agent) -> None:
     if agent.actor.output != "tanh":
-        raise DgailError("--compile supports the DDPG (tanh) actor only")
+        raise DgailError("--compile supports the DDPG (tanh) actor only: the compiled graph "
+                         "writes out mu(s) = max_action * tanh(f(s)), not a clipped output")
 
 
 def _state(named: dict[str, tuple[torch.nn.Module, torch.optim.Optimizer | None]]):
@@ -252,7 +254,8 @@ class CompiledDGAIL:
         p, moments, hyper = _state(named)
         noise = None
         if cfg.disc.input_noise > 0:  # drawn here, in the order the eager D steps draw it
-            rows = len(demo["x"]) + len(gen["x"])
+            n_gen = len(demo["x"] if cfg.disc_gen_action == "demo-states" else gen["x"])
+            rows = len(demo["x"]) + n_gen  # D's batch: the demonstrations', the generator's
             noise = [tuple(n.to(a.device) for n in disc.draw_noise(t.rng, rows))
                      for _ in range(cfg.disc_updates)]
         gen_rows = {k: gen[k] for k in ("x", "x_next", "action")}

@@ -174,8 +174,11 @@ def _default_config(kind, compiled, keyboard_file):
 @pytest.mark.parametrize("kind", DEFAULT_FILES)
 def test_compiled_dgail_agrees_with_the_eager_path_on_each_default_combination(
         tmp_path, demo_file, keyboard_file, kind):
-    """Within 1e-6 (float32): the first iteration's metrics and the parameters and Adam
-    moments after it, then the metrics of three more iterations."""
+    """Within 1e-6 (float32): every metric of four iterations, and after the first one the
+    Adam moments (there (1 - beta1) g and (1 - beta2) g^2: the gradients) and the parameters,
+    but for the few entries whose gradient is of the order of Adam's eps (1e-8), where the step
+    lr g / (|g| + eps) turns the gradient's rounding into up to a few % of lr (here at most 6
+    of 65 536 entries of a layer, by up to 1.2e-5): those within 1e-4, a tenth of lr."""
     file = keyboard_file if kind == "keyboard" else demo_file
     ref, fused = _trainers("dgail", tmp_path, file, {},
                            lambda compiled: _default_config(kind, compiled, keyboard_file))
@@ -186,9 +189,15 @@ def test_compiled_dgail_agrees_with_the_eager_path_on_each_default_combination(
         for key in ref_m:
             assert float(fused_m[key]) == pytest.approx(float(ref_m[key]), rel=1e-6, abs=1e-6), key
     assert ref_state.keys() == fused_state.keys()
-    for key in ref_state:
-        torch.testing.assert_close(fused_state[key], ref_state[key], rtol=1e-6, atol=1e-6,
-                                   msg=lambda m, key=key: f"{key}: {m}")
+    for key, ref_value in ref_state.items():
+        if key.startswith("opt."):
+            torch.testing.assert_close(fused_state[key], ref_value, rtol=1e-6, atol=1e-6,
+                                       msg=lambda m, key=key: f"{key}: {m}")
+            continue
+        diff = (fused_state[key] - ref_value).abs()
+        apart = diff > 1e-6 + 1e-6 * ref_value.abs()
+        assert int(apart.sum()) <= max(1, apart.numel() // 1000), (key, int(apart.sum()))
+        assert float(diff.max()) <= 1e-4, (key, float(diff.max()))
 
 
 @pytest.mark.slow
