@@ -24,7 +24,7 @@ from dgail.api import record
 from dgail.configs import to_dict
 from dgail.data import read_demos
 from dgail.loop import LoopConfig
-from dgail.methods import DEMO_QUALITY_DEFAULTS
+from dgail.defaults import SUCCESS_BONUS
 from dgail.offpolicy import DDPGConfig, best_matmul_dtype
 from dgail.runs import RunDir
 
@@ -60,7 +60,7 @@ def main() -> None:
     args = parser.parse_args()
     torch.manual_seed(0)
     dtype = best_matmul_dtype()
-    bonus = DEMO_QUALITY_DEFAULTS["dgail"]["success_reward"]
+    bonus = SUCCESS_BONUS
     with tempfile.TemporaryDirectory() as tmp:
         demos = read_demos(record("push", n=args.episodes, out=f"{tmp}/keyboard.h5",
                                   expert="keyboard", workers=0))

@@ -58,7 +58,8 @@ def sweep(
     from dgail.sweep import GRIDS, job_state, make_grid, run_sweep
     from dgail.resolve import builtin_demos
     from dgail_cli.progress import RecordProgress
-    from dgail.methods import PRESETS, get_method
+    from dgail.methods import get_method
+    from dgail.presets import PRESETS
 
     if preset in GRIDS:  # the grids' first spelling
         if grid is not None:

@@ -10,11 +10,13 @@ command (`dgail demos record`, `dgail train`, `dgail eval`), with the same defau
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Optional
 
 from dgail.loop import Callbacks
+from dgail.options import OPTIONS
 
 
 @dataclass
@@ -57,6 +59,23 @@ def train(method: str = "dgail", demos: str | Path | None = None, env: str | Non
                              resume=resume, callbacks=callbacks, command="dgail.train()",
                              demo_data=plan.demo_data)
     return TrainResult(run.path, rows, plan.choices)
+
+
+def _train_signature():
+    """dgail.train's signature: its own parameters, then every config option of `dgail train`
+    as a keyword (dgail.options: None = not given, the method's or the table's default)."""
+    own = inspect.signature(train).parameters
+    options = [inspect.Parameter(o.name, inspect.Parameter.KEYWORD_ONLY, default=None,
+                                 annotation=Optional[o.type])
+               for o in OPTIONS if o.config and o.name not in own]
+    params = [p for p in own.values() if p.kind is not inspect.Parameter.VAR_KEYWORD]
+    return inspect.Signature(params + options)
+
+
+train.__signature__ = _train_signature()
+train.__doc__ += "\n\n    Options (dgail.options; `dgail train --help` has each one's default):\n" + \
+    "\n".join(f"    {o.name} ({o.type.__name__}; {', '.join(o.methods)}): {o.help}"
+              for o in OPTIONS if o.config and o.name != "seed")
 
 
 def evaluate(policy: str | Path, episodes: int = 100, seed: int = 0,

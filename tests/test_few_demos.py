@@ -293,7 +293,7 @@ def test_positive_unlabelled_loss_is_the_non_negative_risk():
 
 
 def test_dgail_on_few_demonstrations_defaults_to_log_odds_relative_inputs_and_turned_demos():
-    from dgail.methods import few_demos_below
+    from dgail.defaults import few_demos_below
 
     assert few_demos_below("dgail", "push") == 10_000
     assert few_demos_below("dgail", "pick-and-place") == 1000
@@ -319,7 +319,7 @@ def test_dgail_on_few_demonstrations_defaults_to_log_odds_relative_inputs_and_tu
 
 def test_bc_on_few_demonstrations_defaults_to_quarter_turned_demonstrations(demo_file, cli,
                                                                             tmp_path):
-    from dgail.methods import few_demos_below
+    from dgail.defaults import few_demos_below
 
     assert build_config("bc", "push", {}, demos="x", n_demos=25).demo_rotate == "c4"
     for n in (few_demos_below("bc", "push"), None):
@@ -545,11 +545,12 @@ def test_dgail_train_without_demos_learns_from_its_own_number_of_the_builtin_exp
     """`dgail train` (dgail) without --demos or --num-demos learns from METHOD_NUM_DEMOS['dgail']
     episodes of the builtin expert, at the defaults for that many: from a cached recording of
     DEFAULT_NUM_DEMOS its first episodes, recording nothing new."""
+    import dgail.defaults as defaults
     import dgail.methods as methods
 
     monkeypatch.setenv("DGAIL_CACHE", str(tmp_path / "cache"))
-    monkeypatch.setattr(methods, "DEFAULT_NUM_DEMOS", 5)
-    monkeypatch.setitem(methods.METHOD_NUM_DEMOS, "dgail", 3)
+    monkeypatch.setattr(defaults, "DEFAULT_NUM_DEMOS", 5)
+    monkeypatch.setitem(defaults.METHOD_NUM_DEMOS, "dgail", 3)
     cached = methods.default_demos("push", 5)
     run = tmp_path / "run"
     result = cli("train", "--cycles", "2", "--n-envs", "2", "--test-episodes", "2", "--workers",

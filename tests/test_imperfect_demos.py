@@ -142,13 +142,21 @@ def test_train_chooses_the_handling_from_the_file_and_says_so(tmp_path, keyboard
     assert (plan.config.demo_failures, plan.config.demo_idle) == ("keep", "keep")
 
 
+def data_rows(monkeypatch, *rows):
+    """dgail.defaults' table with `rows` as its rows judged from the data (its others kept)."""
+    import dgail.defaults as defaults
+
+    monkeypatch.setattr(defaults, "DEFAULTS", tuple(
+        r for r in defaults.DEFAULTS if r.when.stage != "data") + rows)
+
+
 def test_a_relabelling_default_says_how_many_failed(demo_file, monkeypatch):
-    """Where a method's defaults relabel failures (DEMO_QUALITY_DEFAULTS), the line says how
-    many episodes failed, "all" when every one did."""
-    import dgail.methods as methods
+    """Where a method's defaults relabel failures (a row of dgail.defaults' table), the line
+    says how many episodes failed, "all" when every one did."""
+    from dgail.defaults import RELABEL_FAILURES
     from dgail.resolve import resolve_training
 
-    monkeypatch.setitem(methods.DEMO_QUALITY_DEFAULTS, "dgail", {"demo_failures": "relabel"})
+    data_rows(monkeypatch, RELABEL_FAILURES)
     scripted = read_demos(demo_file)
     said = []
     plan = resolve_training("dgail", demo_file, epochs=1, seed=0, say=said.append)
@@ -176,11 +184,9 @@ def test_a_few_failures_in_many_episodes_are_left_as_recorded(keyboard_file, mon
     2 failures, under FAILED_SHARE, and would be kept as recorded."""
     from dataclasses import replace
 
-    import dgail.methods as methods
-    from dgail.methods import FAILED_SHARE, demo_quality_defaults
+    from dgail.defaults import DEFAULTS, FAILED_SHARE, RELABEL_FAILURES, demo_quality_defaults
 
-    monkeypatch.setitem(methods.DEMO_QUALITY_DEFAULTS, "dgail",
-                        {"demo_failures": "relabel", "demo_idle": "skip"})
+    data_rows(monkeypatch, RELABEL_FAILURES, *(r for r in DEFAULTS if r.option == "demo_idle"))
     fixed, _ = relabel_failures(read_demos(keyboard_file), success_threshold("push"))
     keys = ("observations", "achieved_goals", "desired_goals", "actions", "rewards",
             "is_success", "eef_pos", "seeds", "success")
@@ -233,11 +239,10 @@ def test_a_dgail_run_learns_from_the_scaled_actions(tmp_path, keyboard_file):
 def test_the_speed_default_is_chosen_from_the_file(tmp_path, keyboard_file, monkeypatch):
     """Where a method's defaults scale slow demonstrations: the keyboard-style file is scaled
     (and the line says by how much), the expert's is not."""
-    import dgail.methods as methods
     from dgail.data.record import RecordConfig, record_demos
-    from dgail.methods import demo_quality_defaults
+    from dgail.defaults import FULL_SPEED, demo_quality_defaults
 
-    monkeypatch.setitem(methods.DEMO_QUALITY_DEFAULTS, "dgail", {"demo_speed": "scale"})
+    data_rows(monkeypatch, FULL_SPEED)
     chosen = demo_quality_defaults("dgail", read_demos(keyboard_file))
     assert [(k, v) for k, v, _ in chosen] == [("demo_speed", "scale")]
     assert "scaled by 2.00" in chosen[0][2]
@@ -374,7 +379,7 @@ def test_the_success_bonus_is_a_default_only_where_demonstrations_fail(keyboard_
                for line in plan.choices), plan.choices
     # without --epochs such a run is SUCCESS_BONUS_EPOCHS long (said), still with its early stop;
     # a user's length wins, and a file without the bonus keeps LoopConfig's 50
-    from dgail.methods import SUCCESS_BONUS_EPOCHS
+    from dgail.defaults import SUCCESS_BONUS_EPOCHS
 
     plan = resolve_training("dgail", keyboard_file, seed=0)
     assert plan.config.success_reward == 20.0
@@ -384,7 +389,7 @@ def test_the_success_bonus_is_a_default_only_where_demonstrations_fail(keyboard_
     assert resolve_training("dgail", keyboard_file, seed=0,
                             success_reward=0.0).config.loop.epochs == 50
     assert resolve_training("dgail", keyboard_file, seed=0, epochs=7).config.loop.epochs == 7
-    from dgail.methods import demo_quality_defaults  # push only: no gain measured elsewhere
+    from dgail.defaults import demo_quality_defaults  # push only: no gain measured elsewhere
 
     demos = read_demos(keyboard_file)
     assert "success_reward" in {key for key, _, _ in demo_quality_defaults("dgail", demos)}
@@ -395,17 +400,18 @@ def test_the_success_bonus_is_a_default_only_where_demonstrations_fail(keyboard_
             resolve_training(method, keyboard_file, epochs=1, seed=0).config)
 
 
-def test_the_train_help_states_the_success_bonus_defaults_as_the_code_has_them():
-    """The CLI keeps torch out of its import (its help is fast), so the help repeats the bonus's
-    defaults as text: they must be the constants dgail.methods applies."""
+def test_the_train_help_states_the_success_bonus_defaults_as_the_table_has_them():
+    """`dgail train --help` shows the value that will be used, read from the code: the bonus's
+    weight, condition and run length from dgail.defaults' table, the off value from dgail's
+    config."""
     import typer.main
 
-    from dgail.methods import DEMO_QUALITY_DEFAULTS, FAILED_SHARE, SUCCESS_BONUS_EPOCHS
+    from dgail.defaults import FAILED_SHARE, SUCCESS_BONUS, SUCCESS_BONUS_EPOCHS
     from dgail_cli.app import app
 
     helps = {p.name: p.help for p in typer.main.get_command(app).commands["train"].params}
-    assert f"default 50 ({SUCCESS_BONUS_EPOCHS} where dgail adds the success bonus" \
+    assert f"Default: 50; dgail where it adds the success bonus: {SUCCESS_BONUS_EPOCHS}." \
         in helps["epochs"]
-    weight = DEMO_QUALITY_DEFAULTS["dgail"]["success_reward"]
-    assert f"Default: {weight:g} on push where {100 * FAILED_SHARE:.0f} % of the" \
-        in helps["success_reward"]
+    assert f"Default: 0 (dgail, ddpg-gail); dgail on push where {100 * FAILED_SHARE:.0f} % or " \
+        f"more of the demonstrations miss their goal" in helps["success_reward"]
+    assert helps["success_reward"].endswith(f": {SUCCESS_BONUS:g}.")

@@ -5,10 +5,12 @@ import json
 
 import pytest
 
-import dgail.methods as methods_mod
+import dgail.presets as presets_mod
 from dgail.offpolicy import DDPG
 from dgail.sweep import Job, job_argv, make_grid
-from dgail.methods import PAPER_WORKERS, build_config, paper_settings
+from dgail.methods import build_config
+from dgail.options import METHOD_NAMES
+from dgail.presets import PAPER_WORKERS, paper_settings
 
 K = PAPER_WORKERS
 
@@ -22,7 +24,7 @@ def small_paper_preset(monkeypatch):
             settings["disc.hidden"] = (16,)
         return settings
 
-    monkeypatch.setitem(methods_mod.PRESETS, "paper", small)
+    monkeypatch.setitem(presets_mod.PRESETS, "paper", small)
 
 
 @pytest.fixture
@@ -95,7 +97,7 @@ def test_one_paper_epoch_of_ddpg_her_is_the_baselines_schedule(tmp_path, cli,
 
 
 def test_every_method_has_the_preset_and_the_same_episodes_per_epoch():
-    for method in methods_mod.METHOD_NAMES:
+    for method in METHOD_NAMES:
         config = build_config(method, "push", {}, demos="demos.h5", preset="paper")
         assert config.loop.preset == "paper"
         if method == "sgail":
@@ -157,7 +159,7 @@ def _flat(config, prefix=""):
 
 
 def test_paper_plus_is_the_paper_preset_with_dgails_four_departures_only():
-    from dgail.methods import PAPER_PLUS
+    from dgail.presets import PAPER_PLUS
 
     paper = _flat(build_config("dgail", "push", {}, demos="d.h5", preset="paper"))
     plus = _flat(build_config("dgail", "push", {}, demos="d.h5", preset="paper-plus"))
@@ -170,7 +172,7 @@ def test_paper_plus_is_the_paper_preset_with_dgails_four_departures_only():
     # an option given beside it still wins
     given = build_config("dgail", "push", {"noise": 0.2}, demos="d.h5", preset="paper-plus")
     assert given.noise_eps == 0.2 and given.disc.reward_form == "logit"
-    for method in methods_mod.METHOD_NAMES:  # the baselines keep the paper preset
+    for method in METHOD_NAMES:  # the baselines keep the paper preset
         if method == "dgail":
             continue
         a = _flat(build_config(method, "push", {}, demos="d.h5", preset="paper"))
@@ -182,10 +184,10 @@ def test_paper_plus_is_the_paper_preset_with_dgails_four_departures_only():
 def test_a_paper_plus_run_records_its_preset_and_the_report_names_it(
         tmp_path, demo_file, cli, monkeypatch):
     def small(method):
-        return {**methods_mod.paper_plus_settings(method), "loop.ddpg.hidden": (16,),
+        return {**presets_mod.paper_plus_settings(method), "loop.ddpg.hidden": (16,),
                 "disc.hidden": (16,), "loop.cycles_per_epoch": 2}
 
-    monkeypatch.setitem(methods_mod.PRESETS, "paper-plus", small)
+    monkeypatch.setitem(presets_mod.PRESETS, "paper-plus", small)
     run = tmp_path / "run"
     result = cli("train", "--method", "dgail", "--preset", "paper-plus", "--demos", demo_file,
                  "--num-demos", "6", "--epochs", "1", "--test-episodes", "2", "--workers", "0",

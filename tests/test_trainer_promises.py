@@ -233,7 +233,7 @@ def test_early_stop_on_the_monitor_ewma_is_recorded_and_resumes(tmp_path, demo_f
 
 
 def test_early_stop_is_the_default_of_dgail_train_without_epochs_or_preset():
-    from dgail.methods import early_stop
+    from dgail.defaults import early_stop
 
     assert early_stop("dgail", None, None, None) == 0.95
     assert early_stop("dgail", None, 50, None) is None  # a length asked for: all of it
