@@ -26,7 +26,7 @@ from __future__ import annotations
 import torch
 from torch.func import grad
 
-from dgail.algos.dgail import actor_terms, dgail_reward, disc_generator_pairs
+from dgail.dgail_losses import actor_terms, dgail_reward, disc_generator_pairs
 from dgail.discriminator import disc_metrics, disc_step_loss, seen_action, with_noise
 from dgail.errors import DgailError
 from dgail.offpolicy import Nets, actor_loss, critic_loss, critic_metrics, td_target

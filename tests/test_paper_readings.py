@@ -44,7 +44,7 @@ def test_saturating_log_has_no_gradient_below_its_threshold_and_is_exact_above()
 
 def _im_loss(trainer, batch, pi):
     """The trainer's IM loss on `batch` (the actor's rows, all exploration) and pi = mu(s)."""
-    from dgail.algos.dgail import im_term
+    from dgail.dgail_losses import im_term
 
     return im_term(trainer.settings, lambda: 0)(trainer.nets, batch, pi)
 
