@@ -223,8 +223,7 @@ class Discriminator:
         if self.config.grad_penalty > 0:
             x = demo_x.detach().requires_grad_(True)
             a = demo_a.detach().requires_grad_(True)
-            out = self._net(x, a).sum()
-            gx, ga = torch.autograd.grad(out, (x, a), create_graph=True)
+            gx, ga = torch.autograd.grad(self._net(x, a).sum(), (x, a), create_graph=True)
             loss = loss + self.config.grad_penalty * (gx.pow(2).sum(-1) + ga.pow(2).sum(-1)).mean()
         self.opt.zero_grad(set_to_none=True)
         loss.backward()
