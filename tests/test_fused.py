@@ -4,8 +4,9 @@ torch.optim.Adam, the compiled one with torch.func.grad and Adam written out in 
 
 On each default combination (`dgail train`'s defaults for an expert file, for a keyboard-style
 file, which add the success bonus, and for 25 demonstrations) the two agree within 1e-6
-(float32): every metric of the first iteration and the parameters after it, then each metric
-of the following iterations. On the other options, over four iterations: metrics within rtol
+(float32): every metric of four iterations (the critic's loss, a mean of squared TD errors,
+within 2e-6), the gradients after the first, and its parameters but where a gradient is of the
+order of Adam's eps (see the test). On the other options, over four iterations: metrics within rtol
 1e-4, Adam moments within rtol 1e-3 or 1e-6 absolute (the BC weight of 1000 scales their
 rounding), parameters within 1e-4 absolute, a tenth of one Adam step at lr 1e-3 (Adam divides
 each gradient by its running size, so where a gradient is ~0 its rounding moves the step by up to
@@ -174,7 +175,8 @@ def _default_config(kind, compiled, keyboard_file):
 @pytest.mark.parametrize("kind", DEFAULT_FILES)
 def test_compiled_dgail_agrees_with_the_eager_path_on_each_default_combination(
         tmp_path, demo_file, keyboard_file, kind):
-    """Within 1e-6 (float32): every metric of four iterations, and after the first one the
+    """Within 1e-6 (float32; the critic's loss, a mean of squares, 2e-6): every metric of four
+    iterations, and after the first one the
     Adam moments (there (1 - beta1) g and (1 - beta2) g^2: the gradients) and the parameters,
     but for the few entries whose gradient is of the order of Adam's eps (1e-8), where the step
     lr g / (|g| + eps) turns the gradient's rounding into up to a few % of lr (here at most 6
@@ -184,10 +186,17 @@ def test_compiled_dgail_agrees_with_the_eager_path_on_each_default_combination(
                            lambda compiled: _default_config(kind, compiled, keyboard_file))
     assert (ref.success is not None) == (kind == "keyboard")
     (ref_metrics, ref_state), (fused_metrics, fused_state) = _run_dgail(ref, fused, 4, after=1)
-    for ref_m, fused_m in zip(ref_metrics, fused_metrics):
+    apart = {}
+    for i, (ref_m, fused_m) in enumerate(zip(ref_metrics, fused_metrics)):
         assert ref_m.keys() == fused_m.keys()
         for key in ref_m:
-            assert float(fused_m[key]) == pytest.approx(float(ref_m[key]), rel=1e-6, abs=1e-6), key
+            # the critic's loss squares the TD errors, which doubles their relative error:
+            # 1e-6 on the errors is 2e-6 on it (1.1e-6 measured on the keyboard file's)
+            tol = 2e-6 if key == "loss/critic" else 1e-6
+            a, b = float(ref_m[key]), float(fused_m[key])
+            if abs(a - b) > tol * max(abs(a), 1.0):
+                apart[(i, key)] = (a, b, abs(a - b) / max(abs(a), 1.0))
+    assert not apart, apart
     assert ref_state.keys() == fused_state.keys()
     for key, ref_value in ref_state.items():
         if key.startswith("opt."):
