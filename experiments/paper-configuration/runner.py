@@ -375,24 +375,19 @@ def run_all(root: Path, names: list[str], deadline: datetime | None = None,
 # ---------------------------------------------------------------------- status and sync
 def show_status(root: Path) -> None:
     everything = runs()
-    measured = {}
-    for r in everything:
-        sec = epoch_seconds(root / "runs" / r.name)
-        if sec:
-            measured.setdefault(r.method, []).append(sec)
-    hours = 0.0
+    measured = measured_seconds(root, everything)
+    hours, left_runs = 0.0, 0
     print(f"{'run':58s} {'state':8s} {'epochs':>9s} {'h left':>7s}")
     for r in everything:
         state, done, _ = status_of(r, root, everything)
-        sec = epoch_seconds(root / "runs" / r.name) or (
-            sum(measured[r.method]) / len(measured[r.method]) if r.method in measured
-            else SEC_PER_EPOCH[r.method])
+        sec = epoch_seconds(root / "runs" / r.name) or measured.get(r.method,
+                                                                    SEC_PER_EPOCH[r.method])
         left = max(0, r.epochs - done) * sec / 3600
         hours += left
+        left_runs += state != "done"
         print(f"{r.name:58s} {state:8s} {done:4d}/{r.epochs:<4d} {left:7.1f}")
-    print(f"left: {sum(status_of(r, root, everything)[0] != 'done' for r in everything)} runs, "
-          f"{hours:.1f} core-hours at the epoch times above (two runs at a time: "
-          f"{hours / 2:.1f} h)")
+    print(f"left: {left_runs} runs, {hours:.1f} core-hours at the epoch times above (two runs at "
+          f"a time: {hours / 2:.1f} h)")
 
 
 def sync(root: Path, dest: Path, names: list[str] | None = None, commit: bool = False) -> None:
@@ -510,7 +505,8 @@ def zeta_table(root: Path, task: str) -> list[str]:
                    and r.name.endswith(f"-z2-{z2:g}-z3-{z3:g}-s0"))
         run_dir = source_of(run, root)
         paper_mse, paper_time = PAPER_TABLES[task][(z2, z3)]
-        mse_file, held_file = evals_needed(run, run_dir)[-1], evals_needed(run, run_dir)[0]
+        evals = evals_needed(run, run_dir)
+        held_file, mse_file = evals[0], evals[-1]
         mse = json.loads(mse_file.read_text()) if mse_file.exists() else None
         held = json.loads(held_file.read_text()) if held_file.exists() else None
         path = run_dir / "metrics.csv"
