@@ -458,6 +458,25 @@ def failed_demos_note(demos, failures: str) -> str | None:
             f"reached; `dgail demos filter --success-only` keeps the successes; docs/methods.md)")
 
 
+def success_labels_note(inputs: Inputs) -> str | None:
+    """A line where the success bonus would be dgail's default (BONUS's condition on the goals)
+    but the file's per-step success labels (is_success) hold one class only, so that there is
+    nothing to learn the classifier from: the bonus is not added, and the line says so and why
+    (a file whose labels disagree with its goals is worth a look)."""
+    i = inputs
+    if (i.method != "dgail" or "success_reward" in i.given or i.data.task not in
+            SUCCESS_REWARD_TASKS or i.options.get("demo_failures") == "relabel"
+            or 0.0 < i.recorded_success < 1.0):
+        return None
+    figures = _failing(i)
+    if figures is None:
+        return None
+    label = "a failure" if i.recorded_success == 0.0 else "a success"
+    return (f"{figures['every']} {figures['n']} demonstrations miss their goal at the last step, "
+            f"but every per-step success label (is_success) of the file is {label}: the "
+            f"success bonus, the default there, needs both and is not added (docs/methods.md)")
+
+
 def value_text(row: Default) -> str:
     """A row's value in words."""
     value = row.value

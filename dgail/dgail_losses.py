@@ -26,12 +26,13 @@ def disc_generator_pairs(nets: Nets, s: dict, gen: dict, demo: dict):
 def dgail_reward(nets: Nets, s: dict, batch: dict, pi: torch.Tensor | None) -> torch.Tensor:
     """Eq. (15): r = D(s|g, mu(s|g)) (`pi`: mu(s), detached) or D(s|g, a) of the replayed pair
     (reward_action 'stored'), in the configured form, plus lambda * C(s'|g) with the success
-    bonus (called without gradient)."""
+    bonus (C of the batch's `success_key`: x_next, or the goal gap; called without gradient)."""
     action = batch["action"] if s["reward_action"] == "stored" else pi
     reward = reward_from_logit(nets.disc(batch["x"], action), s["reward_form"],
                                s["reward_clip"], s["log_eps"])
     if s["success_reward"]:
-        reward = reward + s["success_reward"] * torch.sigmoid(nets.success(batch["x_next"]))
+        bonus = torch.sigmoid(nets.success(batch[s["success_key"]]))
+        reward = reward + s["success_reward"] * bonus
     return reward
 
 

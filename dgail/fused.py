@@ -202,16 +202,19 @@ def _dgail_step(p, moments, hyper, gen, demo, noise, reward, s):
     if s["success_reward"]:  # the success classifier's step on the demonstrations' next states
         loss_s, logit = _adam_step(
             p, moments, hyper, "success", make_nets,
-            lambda nets: success_loss(nets.success, demo["x_next"], demo["success"]))
+            lambda nets: success_loss(nets.success, demo[s["success_key"]], demo["success"]))
         metrics.update(success_metrics(loss_s, logit, demo["success"]))
     # 2. the critic on both halves, r from the current D (and C), or as given
     x, x_next = torch.cat([gen["x"], demo["x"]]), torch.cat([gen["x_next"], demo["x_next"]])
     action = torch.cat([gen["action"], demo["action"]])
     n_gen = gen["x"].shape[0]
     if reward is None:
+        joined = {"x": x, "x_next": x_next, "action": action}
+        if "goal_gap" in gen:  # the success classifier's input (success_inputs 'goals')
+            joined["goal_gap"] = torch.cat([gen["goal_gap"], demo["goal_gap"]])
         with torch.no_grad():
             pi_all = nets.actor(x)
-            reward = dgail_reward(nets, s, {"x": x, "x_next": x_next, "action": action}, pi_all)
+            reward = dgail_reward(nets, s, joined, pi_all)
     with torch.no_grad():
         target = td_target(nets, x_next, reward, s["gamma"], s["lo"], s["hi"])
     loss_c, q = _adam_step(p, moments, hyper, "critic", make_nets,
@@ -259,4 +262,6 @@ class CompiledDGAIL:
             noise = [tuple(n.to(a.device) for n in disc.draw_noise(t.rng, rows))
                      for _ in range(cfg.disc_updates)]
         gen_rows = {k: gen[k] for k in ("x", "x_next", "action")}
+        if "goal_gap" in gen:  # the success classifier's input (success_inputs 'goals')
+            gen_rows["goal_gap"], demo_rows["goal_gap"] = gen["goal_gap"], demo["goal_gap"]
         return self.step(p, moments, hyper, gen_rows, demo_rows, noise, reward, t.settings)

@@ -156,6 +156,10 @@ OPTIONS: tuple[Option, ...] = (
     _o("success_reward", float, "Weight of a success bonus, a classifier of the demos' next "
                                 "states by their recorded per-step success, added to D's reward "
                                 "(0: off).", METHOD, "success_reward", DGAIL_CORE),
+    _o("success_inputs", str, "What the success bonus's classifier reads: 'state' (s'|g) or "
+                              "'goals' (the gap between the achieved goal and the goal only; "
+                              "then it also pays rows with relabelled goals, --gen-relabel).",
+       METHOD, "success_inputs", DGAIL_CORE),
     _o("noise", float, "Gaussian exploration noise std.", METHOD, "noise_eps", OFF_POLICY),
     _o("random_eps", float, "P(uniform random action).", METHOD, "random_eps", OFF_POLICY),
     _o("reward_form", str, "D's reward: d, -log(1-d), logit or logit-std (standardised per "

@@ -13,10 +13,11 @@ from pathlib import Path
 from typing import Any, Callable
 
 import dgail.defaults as defaults
-from dgail.defaults import Choice, Inputs, apply, failed_demos_note
+from dgail.defaults import Choice, Inputs, apply, failed_demos_note, success_labels_note
 from dgail.methods import build_config, default_demos, default_demos_path, get_method, resume_plan
 from dgail.options import run_arguments
 from dgail.presets import preset_settings
+from dgail.success import check_success_labels
 
 
 @dataclass
@@ -98,11 +99,19 @@ def resolve_training(method: str = "dgail", demos: str | Path | None = None,
         return TrainingPlan(method, config, Path(demos) if demos else None, Path(resume))
     spec = get_method(method)
     chosen: list[Choice] = []
+    unsaid: list[str] = []  # said once the inputs are checked (or before a recording starts)
 
     def choose(choice: Choice) -> None:
         chosen.append(choice)
         if choice.said:
-            say(choice.line)
+            unsaid.append(choice.line)
+
+    def say_chosen(choice: Choice | None = None) -> None:
+        if choice is not None:
+            choose(choice)
+        for line in unsaid:
+            say(line)
+        unsaid.clear()
 
     options = {k: str(v) if isinstance(v, Path) else v for k, v in options.items()
                if k not in run_arguments()}
@@ -118,17 +127,21 @@ def resolve_training(method: str = "dgail", demos: str | Path | None = None,
         wanted = inputs.options.get("num_demos")
         if wanted is None and preset is not None:
             wanted = preset_settings(preset, method).get("num_demos")
-        demos = builtin_demos(env or "push", wanted, lambda line: choose(Choice(line)),
+        demos = builtin_demos(env or "push", wanted, lambda line: say_chosen(Choice(line)),
                               on_record)
     task = env or (load_demos(demos, max_episodes=1).task if demos is not None else "push")
     data = None
     if spec.needs_demos and demos is not None:  # how many episodes it will learn from
         inputs.n_demos = inputs.options.get("num_demos") or count_episodes(demos)
     inputs.task, inputs.demos = task, demos
-    apply("count", inputs, choose)  # the few-demonstration rows
-    if spec.needs_demos and demos is not None and preset is None \
-            and "demo_failures" in spec.options:
+    judged = spec.needs_demos and demos is not None and preset is None \
+        and "demo_failures" in spec.options  # the data rows judge the demonstrations
+    if judged:
         data = load_demos(demos, task=task, max_episodes=inputs.n_demos)
+        if inputs.options.get("success_reward"):  # refused before the count rows are said
+            check_success_labels(data.is_success, demos, data.n_episodes)
+    apply("count", inputs, choose)  # the few-demonstration rows
+    if judged:
         if data.attrs.get("success_metadata") == SUCCESS_FROM_STEPS:
             choose(Choice(f"{demos}: no success metadata: each episode's success is its last "
                           f"step's is_success ({int(data.success.sum())} of {data.n_episodes} "
@@ -138,7 +151,11 @@ def resolve_training(method: str = "dgail", demos: str | Path | None = None,
         note = failed_demos_note(data, inputs.options.get("demo_failures") or "keep")
         if note:
             choose(Choice(note))
+        note = success_labels_note(inputs)
+        if note:
+            choose(Choice(note))
     config = build_config(method, task, inputs.options, demos=str(demos) if demos else None,
                           preset=preset, n_demos=inputs.n_demos)
+    say_chosen()
     return TrainingPlan(method, config, Path(demos) if demos else None, None, chosen, data,
                         given)

@@ -220,6 +220,16 @@ def test_compiled_dgail_runs_the_options_it_once_refused(tmp_path, demo_file):
                                          "disc_updates": 2}, iterations=4)
 
 
+@pytest.mark.slow
+def test_compiled_dgail_runs_the_goal_gap_success_bonus(tmp_path, keyboard_file):
+    """The success classifier of the goal gap (`--success-inputs goals`) paying the generator's
+    relabelled rows (`--gen-relabel`), on the keyboard-style file (both labels)."""
+    _compare_dgail(tmp_path, keyboard_file, {"bc_weight": 1000.0, "im_rows": "demos",
+                                             "pretrain_steps": 0, "success_reward": 20.0,
+                                             "success_inputs": "goals", "gen_relabel": 0.5},
+                   iterations=4)
+
+
 def test_the_gradient_penalty_is_refused_with_its_reason(tmp_path, demo_file):
     from dgail.errors import DgailError
 

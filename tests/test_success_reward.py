@@ -64,6 +64,52 @@ def test_the_classifier_learns_the_recorded_success_and_the_reward_carries_it(tm
     assert trainer.config.loop.ddpg.target_clip == (lo, pytest.approx(hi + 10.0 / 0.02))
 
 
+def test_a_classifier_of_the_goal_gap_holds_off_the_demonstrations_and_pays_relabelled_rows(
+        tmp_path, keyboard_file):
+    """success_inputs 'goals': C reads ag(s') - g alone; learnt from the file's labels, it
+    tells successes from failures on goals the demonstrations never had (each transition's goal
+    moved to within 3 cm of where the block ended, or 8-20 cm from it: the env's test is 5 cm),
+    and the generator's relabelled rows get their bonus from their relabelled goal."""
+    from dgail.envs import success_threshold
+
+    demos = read_demos(keyboard_file)
+    torch.manual_seed(0)
+    trainer = _trainer(tmp_path, demos, success_reward=10.0, success_inputs="goals",
+                       gen_relabel=1.0)
+    assert trainer.success.inputs == "goals" and trainer.gap_scale > 0
+    trainer.replay.store(dict(trainer.demo_buffer.data))
+    for gen, demo in trainer.sample_batches(150):
+        trainer.learn(gen, demo)
+    rng = np.random.default_rng(1)
+    ag_next = demos.achieved_goals[:, 1:].reshape(-1, 3)
+    near = rng.random(len(ag_next)) < 0.5
+    length = np.where(near, rng.uniform(0.0, 0.03, len(ag_next)),
+                      rng.uniform(0.08, 0.20, len(ag_next)))
+    direction = rng.normal(size=(len(ag_next), 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    goals = ag_next + length[:, None] * direction
+    truth = np.linalg.norm(ag_next - goals, axis=1) < success_threshold("push")
+    assert (truth == near).all()
+    from dgail.success import goal_gap
+
+    gap = torch.as_tensor(goal_gap(ag_next, goals, trainer.gap_scale))
+    predicted = trainer.success.prob(gap).numpy() > 0.5
+    assert (predicted == truth).mean() > 0.9
+    # the reward's bonus is C of each row's gap, the relabelled rows' with their new goal
+    gen, demo = trainer.sample_batches(1)[0]
+    batch = trainer.joined(gen, demo)
+    assert "goal_gap" in batch and len(batch["goal_gap"]) == len(batch["x"])
+    with torch.no_grad():
+        pi = trainer.agent.actor(batch["x"])
+        from_d = trainer.disc.reward(batch["x"], pi)
+    bonus = trainer.reward_of(batch, pi) - from_d
+    torch.testing.assert_close(bonus, 10.0 * trainer.success.prob(batch["goal_gap"]))
+    # every generator row was relabelled with a goal its episode achieved later: some reach it
+    # at the step itself (gap 0), paid nearly the whole bonus
+    zero = batch["goal_gap"][:len(gen["x"])].abs().sum(-1) == 0
+    assert zero.any() and bool((bonus[:len(gen["x"])][zero] > 9.0).all())
+
+
 def test_without_the_bonus_nothing_is_learnt_or_added(tmp_path, keyboard_file):
     trainer = _trainer(tmp_path, read_demos(keyboard_file))
     assert trainer.success is None
@@ -81,6 +127,8 @@ def test_bad_success_settings_are_clear_errors(tmp_path, keyboard_file):
         DGAILConfig(success_reward=-1.0)
     with pytest.raises(DgailError, match="demo_relabel"):
         DGAILConfig(success_reward=1.0, demo_relabel=0.5)
+    with pytest.raises(DgailError, match="success_inputs must be one of"):
+        DGAILConfig(success_reward=1.0, success_inputs="pixels")
     demos = read_demos(keyboard_file)  # a file whose steps are all failures: nothing to learn
     never = dataclasses.replace(demos, is_success=np.zeros_like(demos.is_success))
     with pytest.raises(DgailError, match="every step of the 12 episodes used is a failure"):
@@ -105,3 +153,41 @@ def test_cli_trains_and_resumes_with_the_bonus(tmp_path, keyboard_file, cli):
                  tmp_path / "bad", "--success-reward", "-1")
     assert result.exit_code == 2 and "success_reward" in result.output
     assert not (tmp_path / "bad").exists()
+
+
+def _one_class_copy(src, dst, value):
+    """A copy of `src` whose per-step success labels are all `value` (the goals unchanged)."""
+    import shutil
+
+    import h5py
+
+    shutil.copy(src, dst)
+    with h5py.File(dst, "r+") as f:
+        for name in f["data"]:
+            labels = f["data"][name]["is_success"]
+            labels[...] = np.full(labels.shape, value, labels.dtype)
+    return dst
+
+
+@pytest.mark.parametrize("value,word", [(0.0, "failure"), (1.0, "success")])
+def test_labels_of_one_class_are_said_and_refused_before_anything_is_announced(
+        tmp_path, keyboard_file, cli, value, word):
+    """The bonus is the default on push files with failures; where the file's labels are of one
+    class it cannot be learnt: --explain says it is not added and why, and --success-reward is
+    refused (exit 2) before any chosen default is said, with no run directory made and the file
+    unchanged."""
+    file = _one_class_copy(keyboard_file, tmp_path / f"labels-{word}.h5", value)
+    before = file.read_bytes()
+    result = cli("train", "--demos", file, "--explain")
+    assert result.exit_code == 0, result.output
+    text = " ".join(result.output.split())
+    assert f"every per-step success label (is_success) of the file is a {word}" in text
+    assert "--success-reward 20" not in text
+    run = tmp_path / "run"
+    result = cli("train", "--demos", file, "--success-reward", "5", "--epochs", "1",
+                 "--run-dir", run)
+    assert result.exit_code == 2
+    text = " ".join(result.output.split())
+    assert f"every step of the 12 episodes used is a {word}" in text
+    assert "demonstrations (fewer than" not in text and "stops early" not in text
+    assert not run.exists() and file.read_bytes() == before

@@ -33,7 +33,8 @@ from dgail.discriminator import Discriminator, DiscriminatorConfig
 from dgail.errors import DgailError
 from dgail.dgail_losses import actor_terms, dgail_reward, disc_generator_pairs
 from dgail.offpolicy import Nets, split_batch
-from dgail.success import SuccessClassifier, demo_success_labels
+from dgail.success import (SUCCESS_INPUTS, SuccessClassifier, check_success_labels,
+                           demo_success_labels, gap_scale, goal_gap, success_key)
 from dgail.symmetry import check_rotation
 from dgail.loop import LoopConfig, Trainer, mean_metrics
 
@@ -133,6 +134,11 @@ class DGAILConfig:
     """Beyond the paper: weight lambda of a learned success bonus, r = r_D + lambda * C(s'|g),
     C a classifier of the demonstrations' next states by their recorded per-step success
     (dgail.success), so that reaching the goal sooner than the demonstrator pays. 0 = off."""
+    success_inputs: str = "state"
+    """What the success classifier C reads: 'state', the normalised s'|g; 'goals', only the gap
+    ag(s') - g between the goal achieved after the step and the desired one (success is a
+    predicate of the two, so C then holds off the demonstrations' states and on relabelled
+    goals: with gen_relabel it pays the generator's relabelled rows too; dgail.success)."""
     num_demos: int | None = None
     """Use only the first N demonstration episodes (None: all)."""
     demos: str | None = None
@@ -161,6 +167,9 @@ class DGAILConfig:
             raise DgailError("updates_per_cycle and batch_size must be >= 1, disc_updates >= 0")
         if self.pretrain_steps < 0:
             raise DgailError(f"pretrain_steps must be >= 0, not {self.pretrain_steps}")
+        if self.success_inputs not in SUCCESS_INPUTS:
+            raise DgailError(f"success_inputs must be one of {SUCCESS_INPUTS}, "
+                             f"not {self.success_inputs!r}")
         check_probability("demo_relabel", self.demo_relabel)
         check_probability("gen_relabel", self.gen_relabel)
         check_rotation(self.demo_rotate)
@@ -194,6 +203,7 @@ def loss_settings(config: DGAILConfig, max_action: float) -> dict:
         "pu_prior": float(disc.pu_prior), "reward_action": config.reward_action,
         "reward_form": disc.reward_form, "reward_clip": float(disc.reward_clip),
         "log_eps": float(disc.log_eps), "success_reward": float(config.success_reward),
+        "success_key": success_key(config.success_inputs),
         "actor_on_demos": bool(config.actor_on_demos), "zeta1": float(config.zeta1),
         "zeta2": float(config.zeta2), "zeta3": float(config.zeta3), "im_rows": config.im_rows,
         "action_loss_mean": config.action_loss_mean, "bc_weight": float(config.bc_weight),
@@ -217,15 +227,17 @@ class DGAIL(Trainer):
         self.actor_terms = actor_terms(self.settings, demo_rows=lambda: self.demo_rows)
         self.success = None
         if config.success_reward > 0:
-            share = float(self.demo_is_success.mean())
-            if share in (0.0, 1.0):
-                raise DgailError(
-                    f"{demos.path}: --success-reward learns from the demonstrations' per-step "
-                    f"success (is_success), but every step of the {len(self.demo_buffer)} "
-                    f"episodes used is a {'success' if share else 'failure'}: nothing to tell "
-                    f"apart; drop --success-reward")
+            check_success_labels(self.demo_is_success, demos.path, len(self.demo_buffer))
             self.success = SuccessClassifier(self.spec, seed=self.loop.seed,
-                                             device=self.agent.device)
+                                             device=self.agent.device,
+                                             inputs=config.success_inputs)
+        self.gap_scale = None
+        """The goal gaps' scale where C reads them (dgail.success.gap_scale, from the
+        demonstrations learnt from)."""
+        if self.success is not None and config.success_inputs == "goals":
+            data, n = self.demo_buffer.data, len(self.demo_buffer)
+            self.gap_scale = gap_scale(data["achieved_goal"][:n, 1:],
+                                       data["desired_goal"][:n, :-1])
         self.compiled = None
         if self.loop.ddpg.compile_updates:
             from dgail.fused import CompiledDGAIL
@@ -268,20 +280,28 @@ class DGAIL(Trainer):
         cfg = self.config
         gen_draws, demo_draws = self.draw_pairs(n, cfg.batch_size, cfg.gen_relabel,
                                                 self.demo_batch, cfg.demo_relabel)
-        gen = split_batch(self.agent.to_batch(self.replay.gather(gen_draws)), n)
+        gen_gathered = self.replay.gather(gen_draws)
+        gen = self.agent.to_batch(gen_gathered)
         gathered = self.gather_demos(demo_draws)
         demo = self.agent.to_batch(gathered)
         if self.success is not None:  # the recorded success after each drawn step
             labels = demo_success_labels(self.demo_is_success, gathered["episode_index"],
                                          gathered["t"])
             demo["success"] = torch.as_tensor(labels, device=self.agent.device)
-        demo = split_batch(demo, n)
+        if self.gap_scale is not None:  # C's input: each row's goal gap (relabelled goals too)
+            for batch, rows in ((gen, gen_gathered), (demo, gathered)):
+                batch["goal_gap"] = torch.as_tensor(
+                    goal_gap(rows["ag_next"], rows["goal"], self.gap_scale),
+                    device=self.agent.device)
+        gen, demo = split_batch(gen, n), split_batch(demo, n)
         return list(zip(gen, demo))
 
     @staticmethod
     def joined(gen: dict, demo: dict) -> dict:
-        """The critic's batch: the exploration rows, then the demonstration rows."""
-        return {k: torch.cat([gen[k], demo[k]]) for k in ("x", "x_next", "action")}
+        """The critic's batch: the exploration rows, then the demonstration rows (and their
+        goal gaps where the success classifier reads them)."""
+        keys = ("x", "x_next", "action") + (("goal_gap",) if "goal_gap" in gen else ())
+        return {k: torch.cat([gen[k], demo[k]]) for k in keys}
 
     def reward_of(self, batch: dict, pi: torch.Tensor | None = None) -> torch.Tensor:
         """Eq. (15): r = D(s|g, mu(s|g)) from the current D and actor (`pi`: mu(s) if already
@@ -311,8 +331,8 @@ class DGAIL(Trainer):
             metrics = self.disc.update(demo["x"], demo["action"], gen_x, gen_action,
                                        agent.autocast(), self.rng)
         if self.success is not None:
-            metrics.update(self.success.update(demo["x_next"], demo["success"],
-                                               agent.autocast()))
+            metrics.update(self.success.update(demo[self.settings["success_key"]],
+                                               demo["success"], agent.autocast()))
         batch = self.joined(gen, demo)
         # 2. the critic, eqs. (13)-(15), on both halves: r = D(s|g, mu(s|g)) from the current
         #    D, never stored (or D(s|g, a) of the replayed pair)
