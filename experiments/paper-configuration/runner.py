@@ -380,14 +380,12 @@ def show_status(root: Path) -> None:
     print(f"{'run':58s} {'state':8s} {'epochs':>9s} {'h left':>7s}")
     for r in everything:
         state, done, _ = status_of(r, root, everything)
-        sec = epoch_seconds(root / "runs" / r.name) or measured.get(r.method,
-                                                                    SEC_PER_EPOCH[r.method])
-        left = max(0, r.epochs - done) * sec / 3600
+        left = max(0, r.epochs - done) * planned_epoch_seconds(r, root, measured) / 3600
         hours += left
         left_runs += state != "done"
         print(f"{r.name:58s} {state:8s} {done:4d}/{r.epochs:<4d} {left:7.1f}")
-    print(f"left: {left_runs} runs, {hours:.1f} core-hours at the epoch times above (two runs at "
-          f"a time: {hours / 2:.1f} h)")
+    print(f"left: {left_runs} runs, {hours:.1f} core-hours at the epoch times the planner uses "
+          f"(two runs at a time: {hours / 2:.1f} h)")
 
 
 def sync(root: Path, dest: Path, names: list[str] | None = None, commit: bool = False) -> None:
