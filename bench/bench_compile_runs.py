@@ -1,8 +1,7 @@
 """Whole `dgail train` runs, eager against `--compile`, from start to policy.
 
-Run by hand; the
-times are measured in this run, the two runs one after the other on the same machine, so run it
-with nothing else running beside it).
+Run by hand; the times are measured in this run, the two runs one after the other on the same
+machine, so run it with nothing else running beside it.
 
     .venv/bin/python bench/bench_compile_runs.py DEMOS.h5 [--epochs N] [--seed 0] [-- OPTIONS]
 
