@@ -202,8 +202,9 @@ def _dgail_step(p, moments, hyper, gen, demo, noise, reward, s):
     if s["success_reward"]:  # the success classifier's step on the demonstrations' next states
         loss_s, logit = _adam_step(
             p, moments, hyper, "success", make_nets,
-            lambda nets: success_loss(nets.success, demo[s["success_key"]], demo["success"]))
-        metrics.update(success_metrics(loss_s, logit, demo["success"]))
+            lambda nets: success_loss(nets.success, demo[s["success_key"]], demo["success"],
+                                      demo.get("success_weight")))
+        metrics.update(success_metrics(loss_s, logit, demo["success"], demo.get("success_weight")))
     # 2. the critic on both halves, r from the current D (and C), or as given
     x, x_next = torch.cat([gen["x"], demo["x"]]), torch.cat([gen["x_next"], demo["x_next"]])
     action = torch.cat([gen["action"], demo["action"]])
@@ -254,6 +255,8 @@ class CompiledDGAIL:
         if t.success is not None:
             named["success"] = (t.success.net, t.success.opt)
             demo_rows["success"] = demo["success"]
+            if "success_weight" in demo:  # the rows of the generator's own judged episodes: 0
+                demo_rows["success_weight"] = demo["success_weight"]
         p, moments, hyper = _state(named)
         noise = None
         if cfg.disc.input_noise > 0:  # drawn here, in the order the eager D steps draw it

@@ -203,7 +203,10 @@ class Trainer:
     def gather_demos(self, draws, compute_reward=None) -> dict[str, np.ndarray]:
         """The demonstration rows of `draws`, each turned about the vertical axis by an angle
         from self.rng when the method's config asks for it (`demo_rotate`, dgail.symmetry)."""
-        batch = self.demo_buffer.gather(draws, compute_reward)
+        return self.turned(self.demo_buffer.gather(draws, compute_reward))
+
+    def turned(self, batch: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Demonstration rows gathered, each turned as gather_demos turns them."""
         mode = getattr(self.config, "demo_rotate", "none")
         if mode != "none":
             angles = draw_angles(mode, len(batch["obs"]), self.rng)

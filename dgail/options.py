@@ -160,6 +160,10 @@ OPTIONS: tuple[Option, ...] = (
                               "'goals' (the gap between the achieved goal and the goal only; "
                               "then it also pays rows with relabelled goals, --gen-relabel).",
        METHOD, "success_inputs", DGAIL_CORE),
+    _o("self_demos", float, "Share of each demo batch drawn from the generator's own episodes "
+                            "that the success bonus's classifier judges successful (a growing "
+                            "expert set; needs --success-reward; 0: off).", METHOD, "self_demos",
+       DGAIL_CORE),
     _o("noise", float, "Gaussian exploration noise std.", METHOD, "noise_eps", OFF_POLICY),
     _o("random_eps", float, "P(uniform random action).", METHOD, "random_eps", OFF_POLICY),
     _o("reward_form", str, "D's reward: d, -log(1-d), logit or logit-std (standardised per "

@@ -67,38 +67,50 @@ class SuccessClassifier:
     def logits(self, x: torch.Tensor) -> torch.Tensor:
         return run_mlp(self.net, x).squeeze(-1)
 
-    def update(self, x: torch.Tensor, label: torch.Tensor, autocast=None) -> dict[str, torch.Tensor]:
-        """One step of binary cross-entropy on normalised inputs `x` and 0/1 labels."""
+    def update(self, x: torch.Tensor, label: torch.Tensor, autocast=None,
+               weight: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """One step of binary cross-entropy on normalised inputs `x` and 0/1 labels (`weight`:
+        per row, 0 for rows without a recorded label)."""
         context = autocast if autocast is not None else torch.autocast("cpu", enabled=False)
 
         def logits(x):
             with context:
                 return self.logits(x)
 
-        loss, logit = success_loss(logits, x, label)
+        loss, logit = success_loss(logits, x, label, weight)
         self.opt.zero_grad(set_to_none=True)
         loss.backward()
         self.opt.step()
-        return success_metrics(loss.detach(), logit, label)
+        return success_metrics(loss.detach(), logit, label, weight)
 
     @torch.no_grad()
     def prob(self, x: torch.Tensor) -> torch.Tensor:
         return torch.sigmoid(self.logits(x).float())
 
 
-def success_loss(logits, x: torch.Tensor, label: torch.Tensor
-                 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """The classifier's loss, binary cross-entropy of `logits(x)` against the 0/1 labels;
-    (loss, the logits detached). Written once: SuccessClassifier.update and dgail.fused run it."""
+def success_loss(logits, x: torch.Tensor, label: torch.Tensor,
+                 weight: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """The classifier's loss, binary cross-entropy of `logits(x)` against the 0/1 labels (the
+    mean over the rows of nonzero `weight`, where given); (loss, the logits detached). Written
+    once: SuccessClassifier.update and dgail.fused run it."""
     logit = logits(x)
-    return F.binary_cross_entropy_with_logits(logit.float(), label.float()), logit.detach()
+    if weight is None:
+        return F.binary_cross_entropy_with_logits(logit.float(), label.float()), logit.detach()
+    rows = F.binary_cross_entropy_with_logits(logit.float(), label.float(), reduction="none")
+    return (rows * weight).sum() / weight.sum().clamp_min(1.0), logit.detach()
 
 
-def success_metrics(loss: torch.Tensor, logit: torch.Tensor, label: torch.Tensor) -> dict:
+def success_metrics(loss: torch.Tensor, logit: torch.Tensor, label: torch.Tensor,
+                    weight: torch.Tensor | None = None) -> dict:
     with torch.no_grad():
-        accuracy = ((logit > 0).float() == label.float()).float().mean()
+        right = ((logit > 0).float() == label.float()).float()
+        if weight is None:
+            accuracy, positive = right.mean(), label.float().mean()
+        else:
+            total = weight.sum().clamp_min(1.0)
+            accuracy, positive = (right * weight).sum() / total, (label * weight).sum() / total
         return {"success/loss": loss, "success/accuracy": accuracy,
-                "success/positive": label.float().mean()}
+                "success/positive": positive}
 
 
 def demo_success_labels(is_success: np.ndarray, ep: np.ndarray, t: np.ndarray) -> np.ndarray:

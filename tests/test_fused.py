@@ -230,6 +230,19 @@ def test_compiled_dgail_runs_the_goal_gap_success_bonus(tmp_path, keyboard_file)
                    iterations=4)
 
 
+@pytest.mark.slow
+def test_compiled_dgail_runs_the_growing_expert_set(tmp_path, keyboard_file):
+    """`--self-demos`: a quarter of each demonstration batch from the generator's judged
+    episodes (here three of the replay's), the classifier's loss weighted to the file's rows."""
+    ref, fused = _trainers("dgail", tmp_path, keyboard_file, {
+        "bc_weight": 1000.0, "im_rows": "demos", "pretrain_steps": 0, "success_reward": 20.0,
+        "success_inputs": "goals", "self_demos": 0.25})
+    for trainer in (ref, fused):
+        trainer.self_demo_ids = [0, 1, 2]
+    results = _run_dgail(ref, fused, 4)
+    _compare(results[0][0], results[1][0], results[0][1], results[1][1])
+
+
 def test_the_gradient_penalty_is_refused_with_its_reason(tmp_path, demo_file):
     from dgail.errors import DgailError
 

@@ -110,6 +110,52 @@ def test_a_classifier_of_the_goal_gap_holds_off_the_demonstrations_and_pays_rela
     assert zero.any() and bool((bonus[:len(gen["x"])][zero] > 9.0).all())
 
 
+def test_the_generators_episodes_judged_successful_join_the_demonstrations(tmp_path,
+                                                                          keyboard_file):
+    """`self_demos`: after the classifier has learnt, of two new episodes, one that ends on its
+    goal and one that ends far from it, only the first is judged a success; it then fills the
+    last quarter of each demonstration batch, where the classifier's loss has weight 0; the
+    list survives a checkpoint."""
+    demos = read_demos(keyboard_file)
+    torch.manual_seed(0)
+    trainer = _trainer(tmp_path, demos, success_reward=10.0, success_inputs="goals",
+                       self_demos=0.25)
+    assert trainer.self_rows == 32
+    trainer.replay.store(dict(trainer.demo_buffer.data))
+    trainer.episodes = trainer.replay.total_stored
+    for gen, demo in trainer.sample_batches(150):  # no judged episode yet: the file's rows
+        assert bool((demo["success_weight"] == 1).all())
+        trainer.learn(gen, demo)
+    won = int(np.flatnonzero(demos.success)[0])
+    episode = {k: v[[won, won]].copy() for k, v in demos.episode_arrays().items()}
+    episode["desired_goal"][1] = episode["achieved_goal"][1, -1] + [0.0, 0.15, 0.0]  # 15 cm off
+    trainer.replay.store(episode)
+    trainer.episodes += 2
+    trainer.judge(episode)
+    first = trainer.replay.total_stored - 2
+    assert trainer.self_demo_ids == [first]
+    gen, demo = trainer.sample_batches(1)[0]
+    weight = demo["success_weight"].numpy()
+    assert (weight[:96] == 1).all() and (weight[96:] == 0).all()
+    position = first % trainer.replay.capacity
+    states = trainer.agent.preprocess(trainer.replay.data["observation"][position, :-1],
+                                      trainer.replay.data["desired_goal"][position, :-1])
+    own = demo["x"][96:]
+    apart = (own[:, None, :] - states[None, :, :]).abs().amax(-1).min(dim=1).values
+    assert float(apart.max()) < 1e-5  # each is one of that episode's steps
+    metrics = trainer.learn(gen, demo)
+    assert np.isfinite(float(metrics["success/loss"]))
+    _, _, extra = trainer.extra_state()
+    assert extra == {"self_demos": [first]}
+    trainer.self_demo_ids = []
+    trainer.restore_extra({"extra": extra})
+    assert trainer.self_demo_ids == [first]
+    with pytest.raises(DgailError, match="needs success_reward > 0"):
+        DGAILConfig(self_demos=0.25)
+    with pytest.raises(DgailError, match="in \\[0, 1\\)"):
+        DGAILConfig(success_reward=1.0, self_demos=1.0)
+
+
 def test_without_the_bonus_nothing_is_learnt_or_added(tmp_path, keyboard_file):
     trainer = _trainer(tmp_path, read_demos(keyboard_file))
     assert trainer.success is None

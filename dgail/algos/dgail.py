@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
+import numpy as np
 import torch
 
 from dgail.configs import check_probability
@@ -33,6 +34,7 @@ from dgail.discriminator import Discriminator, DiscriminatorConfig
 from dgail.errors import DgailError
 from dgail.dgail_losses import actor_terms, dgail_reward, disc_generator_pairs
 from dgail.offpolicy import Nets, split_batch
+from dgail.replay import Draw
 from dgail.success import (SUCCESS_INPUTS, SuccessClassifier, check_success_labels,
                            demo_success_labels, gap_scale, goal_gap, success_key)
 from dgail.symmetry import check_rotation
@@ -139,6 +141,13 @@ class DGAILConfig:
     ag(s') - g between the goal achieved after the step and the desired one (success is a
     predicate of the two, so C then holds off the demonstrations' states and on relabelled
     goals: with gen_relabel it pays the generator's relabelled rows too; dgail.success)."""
+    self_demos: float = 0.0
+    """Beyond the paper: a growing expert set. The share of each demonstration batch drawn
+    from the generator's own episodes that the success classifier judges successful at their
+    last step (C > 0.5 after the episode's last step), once there is one: they join D's expert
+    side, the critic's demonstration rows and the BC and IM rows (Goal-SAGAIL's growing
+    demonstration set, the classifier standing in for the task's success test); C itself
+    learns from the file's rows only. Needs success_reward > 0. 0 = off."""
     num_demos: int | None = None
     """Use only the first N demonstration episodes (None: all)."""
     demos: str | None = None
@@ -167,6 +176,12 @@ class DGAILConfig:
             raise DgailError("updates_per_cycle and batch_size must be >= 1, disc_updates >= 0")
         if self.pretrain_steps < 0:
             raise DgailError(f"pretrain_steps must be >= 0, not {self.pretrain_steps}")
+        if not 0.0 <= self.self_demos < 1.0:
+            raise DgailError(f"self_demos is a share of the demonstration batch, in [0, 1), "
+                             f"not {self.self_demos}")
+        if self.self_demos > 0 and self.success_reward <= 0:
+            raise DgailError("self_demos judges the generator's episodes with the success "
+                             "classifier: it needs success_reward > 0")
         if self.success_inputs not in SUCCESS_INPUTS:
             raise DgailError(f"success_inputs must be one of {SUCCESS_INPUTS}, "
                              f"not {self.success_inputs!r}")
@@ -238,6 +253,11 @@ class DGAIL(Trainer):
             data, n = self.demo_buffer.data, len(self.demo_buffer)
             self.gap_scale = gap_scale(data["achieved_goal"][:n, 1:],
                                        data["desired_goal"][:n, :-1])
+        self.self_demo_ids: list[int] = []
+        """The generator's episodes (numbered from 0 as collected) judged successful, those
+        still in the replay drawn as demonstrations (self_demos)."""
+        self.self_rows = 0 if config.self_demos == 0 else \
+            min(self.demo_batch - 1, max(1, round(config.self_demos * self.demo_batch)))
         self.compiled = None
         if self.loop.ddpg.compile_updates:
             from dgail.fused import CompiledDGAIL
@@ -259,6 +279,8 @@ class DGAIL(Trainer):
         cfg = self.config
         episodes = self.collect(cfg.noise_eps, cfg.random_eps)
         self.agent.update_normalizers(episodes["observation"], episodes["desired_goal"])
+        if self.self_rows:
+            self.judge(episodes)
         k = self.loop.n_envs if cfg.target_updates == "episode" else 1
         soft_after = {round((j + 1) * cfg.updates_per_cycle / k) - 1 for j in range(k)}
         metrics = []
@@ -272,21 +294,59 @@ class DGAIL(Trainer):
             metrics.append(self.learn(gen, demo, reward))
             if it in soft_after:
                 self.agent.soft_update()
-        return mean_metrics(metrics, "train/")
+        out = mean_metrics(metrics, "train/")
+        if self.self_rows:
+            out["train/self_demos"] = float(len(self.self_demo_ids))
+        return out
+
+    # ------------------------------------------------------------------ a growing expert set
+    def judge(self, episodes: dict) -> None:
+        """Number the just-collected episodes whose last step the success classifier calls a
+        success among the self-demonstrations (self_demos)."""
+        ag, goal = episodes["achieved_goal"][:, -1], episodes["desired_goal"][:, -2]
+        if self.gap_scale is not None:
+            x = torch.as_tensor(goal_gap(ag, goal, self.gap_scale), device=self.agent.device)
+        else:
+            x = self.agent.preprocess(episodes["observation"][:, -1], goal)
+        with self.agent.autocast():
+            won = self.success.prob(x).cpu().numpy() > 0.5
+        first = self.episodes - len(won)
+        self.self_demo_ids.extend(int(first + i) for i in np.flatnonzero(won))
+
+    def self_demo_positions(self) -> np.ndarray:
+        """The replay rows of the self-demonstrations still in the replay (the oldest leave it
+        as the ring buffer overwrites them, and the list with them)."""
+        oldest = self.replay.total_stored - len(self.replay)
+        self.self_demo_ids = [i for i in self.self_demo_ids if i >= oldest]
+        return np.asarray(self.self_demo_ids, np.int64) % self.replay.capacity
 
     def sample_batches(self, n: int) -> list[tuple[dict, dict]]:
         """n pairs (B exploration pairs, B * demo_ratio demonstration pairs), drawn in the order
         n one-pair samples would draw them, gathered and preprocessed in one call per buffer."""
         cfg = self.config
-        gen_draws, demo_draws = self.draw_pairs(n, cfg.batch_size, cfg.gen_relabel,
-                                                self.demo_batch, cfg.demo_relabel)
+        positions = self.self_demo_positions() if self.self_rows else np.zeros(0, np.int64)
+        if len(positions):
+            gen_draws, demo_draws, own_draws = self.draw_with_own(n, positions)
+        else:
+            gen_draws, demo_draws = self.draw_pairs(n, cfg.batch_size, cfg.gen_relabel,
+                                                    self.demo_batch, cfg.demo_relabel)
         gen_gathered = self.replay.gather(gen_draws)
         gen = self.agent.to_batch(gen_gathered)
-        gathered = self.gather_demos(demo_draws)
+        if len(positions):  # per pair: the file's rows, then the generator's judged ones
+            gathered = self.turned(_interleave(self.demo_buffer.gather(demo_draws),
+                                               self.replay.gather(own_draws), n))
+        else:
+            gathered = self.gather_demos(demo_draws)
         demo = self.agent.to_batch(gathered)
         if self.success is not None:  # the recorded success after each drawn step
-            labels = demo_success_labels(self.demo_is_success, gathered["episode_index"],
-                                         gathered["t"])
+            ep, t = gathered["episode_index"], gathered["t"]
+            own = np.arange(len(ep)) % self.demo_batch >= \
+                self.demo_batch - (self.self_rows if len(positions) else 0)
+            labels = demo_success_labels(self.demo_is_success, np.where(own, 0, ep), t)
+            if self.self_rows:  # the generator's own rows have no recorded label: weight 0
+                labels = np.where(own, 0.0, labels).astype(np.float32)
+                demo["success_weight"] = torch.as_tensor((~own).astype(np.float32),
+                                                         device=self.agent.device)
             demo["success"] = torch.as_tensor(labels, device=self.agent.device)
         if self.gap_scale is not None:  # C's input: each row's goal gap (relabelled goals too)
             for batch, rows in ((gen, gen_gathered), (demo, gathered)):
@@ -295,6 +355,20 @@ class DGAIL(Trainer):
                     device=self.agent.device)
         gen, demo = split_batch(gen, n), split_batch(demo, n)
         return list(zip(gen, demo))
+
+    def draw_with_own(self, n: int, positions: np.ndarray) -> tuple[list, list, list]:
+        """draw_pairs with each demonstration batch's last self_rows rows drawn from the
+        self-demonstrations' replay rows (uniform episode, uniform step, no relabelling)."""
+        cfg, horizon = self.config, self.replay.horizon
+        gen_draws, demo_draws, own_draws = [], [], []
+        for _ in range(n):
+            gen_draws.append(self.replay.draw(cfg.batch_size, self.rng, cfg.gen_relabel))
+            demo_draws.append(self.demo_buffer.draw(self.demo_batch - self.self_rows, self.rng,
+                                                    cfg.demo_relabel))
+            ep = positions[self.rng.integers(0, len(positions), size=self.self_rows)]
+            t = self.rng.integers(0, horizon, size=self.self_rows)
+            own_draws.append(Draw(ep, t, np.zeros(self.self_rows, bool), t + 1))
+        return gen_draws, demo_draws, own_draws
 
     @staticmethod
     def joined(gen: dict, demo: dict) -> dict:
@@ -332,7 +406,8 @@ class DGAIL(Trainer):
                                        agent.autocast(), self.rng)
         if self.success is not None:
             metrics.update(self.success.update(demo[self.settings["success_key"]],
-                                               demo["success"], agent.autocast()))
+                                               demo["success"], agent.autocast(),
+                                               demo.get("success_weight")))
         batch = self.joined(gen, demo)
         # 2. the critic, eqs. (13)-(15), on both halves: r = D(s|g, mu(s|g)) from the current
         #    D, never stored (or D(s|g, a) of the replayed pair)
@@ -369,4 +444,19 @@ class DGAIL(Trainer):
         modules, optimizers = {"discriminator": self.disc.net}, {"discriminator": self.disc.opt}
         if self.success is not None:
             modules["success"], optimizers["success"] = self.success.net, self.success.opt
-        return modules, optimizers, {}
+        return modules, optimizers, ({"self_demos": list(self.self_demo_ids)}
+                                     if self.self_rows else {})
+
+    def restore_extra(self, doc: dict) -> None:
+        self.self_demo_ids = [int(i) for i in (doc.get("extra") or {}).get("self_demos", [])]
+
+
+def _interleave(first: dict, second: dict, n: int) -> dict:
+    """Two gathered batches of n blocks each as one: block i of `first`, then block i of
+    `second` (the keys both have)."""
+    out = {}
+    for key in first.keys() & second.keys():
+        a, b = np.asarray(first[key]), np.asarray(second[key])
+        a, b = a.reshape(n, -1, *a.shape[1:]), b.reshape(n, -1, *b.shape[1:])
+        out[key] = np.concatenate([a, b], axis=1).reshape(-1, *a.shape[2:])
+    return out
