@@ -151,7 +151,7 @@ def test_the_generators_episodes_judged_successful_join_the_demonstrations(tmp_p
     trainer.restore_extra({"extra": extra})
     assert trainer.self_demo_ids == [first]
     with pytest.raises(DgailError, match="needs success_reward > 0"):
-        DGAILConfig(self_demos=0.25)
+        DGAILConfig(self_demos=0.25).resolved()
     with pytest.raises(DgailError, match="in \\[0, 1\\)"):
         DGAILConfig(success_reward=1.0, self_demos=1.0)
 
@@ -179,6 +179,19 @@ def test_bad_success_settings_are_clear_errors(tmp_path, keyboard_file):
     never = dataclasses.replace(demos, is_success=np.zeros_like(demos.is_success))
     with pytest.raises(DgailError, match="every step of the 12 episodes used is a failure"):
         _trainer(tmp_path, never, success_reward=1.0)
+
+
+def test_self_demos_take_the_bonus_the_file_chooses(tmp_path, keyboard_file):
+    """--self-demos without --success-reward on a file where the bonus is the default: the
+    config holds both (the check runs once every option is set); with --success-reward 0 it is
+    refused."""
+    from dgail.resolve import resolve_training
+
+    plan = resolve_training("dgail", keyboard_file, epochs=1, seed=0, self_demos=0.25)
+    assert plan.config.self_demos == 0.25 and plan.config.success_reward > 0
+    with pytest.raises(DgailError, match="needs success_reward > 0"):
+        resolve_training("dgail", keyboard_file, epochs=1, seed=0, self_demos=0.25,
+                         success_reward=0.0)
 
 
 def test_cli_trains_and_resumes_with_the_bonus(tmp_path, keyboard_file, cli):

@@ -179,9 +179,6 @@ class DGAILConfig:
         if not 0.0 <= self.self_demos < 1.0:
             raise DgailError(f"self_demos is a share of the demonstration batch, in [0, 1), "
                              f"not {self.self_demos}")
-        if self.self_demos > 0 and self.success_reward <= 0:
-            raise DgailError("self_demos judges the generator's episodes with the success "
-                             "classifier: it needs success_reward > 0")
         if self.success_inputs not in SUCCESS_INPUTS:
             raise DgailError(f"success_inputs must be one of {SUCCESS_INPUTS}, "
                              f"not {self.success_inputs!r}")
@@ -194,7 +191,12 @@ class DGAILConfig:
                              "which a relabelled goal does not have: set demo_relabel to 0")
 
     def resolved(self) -> "DGAILConfig":
-        """Fill the TD-target clip from the reward's range (the env's [-1/(1-g), 0] would be wrong)."""
+        """Fill the TD-target clip from the reward's range (the env's [-1/(1-g), 0] would be wrong);
+        check what one field needs of another (here, where the options are all set, whatever
+        order they were set in)."""
+        if self.self_demos > 0 and self.success_reward <= 0:
+            raise DgailError("self_demos judges the generator's episodes with the success "
+                             "classifier: it needs success_reward > 0")
         ddpg = self.loop.ddpg
         if ddpg.target_clip is None:
             lo, hi = self.disc.return_range(ddpg.gamma)
