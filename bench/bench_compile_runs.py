@@ -7,7 +7,8 @@ machine, so run it with nothing else running beside it.
 
 Each variant is `dgail train --demos DEMOS.h5 --seed S [--epochs N] OPTIONS` at the defaults
 dgail chooses for the file (the success bonus's 20 epochs on a keyboard-style push file, say),
-then with `--compile`. Printed per variant: the wall time from the command's start to its policy,
+then with `--compile` (the eager run is given `--no-compile`: runs of 20 epochs or more compile
+by default). Printed per variant: the wall time from the command's start to its policy,
 the median epoch (metrics.csv's time/wall_s steps; epoch 0 holds the compilation), the last
 epoch's monitor; and compiled / eager, the ratio that decides whether compiling pays for itself
 on runs of that length (docs/results/bench/README.md).
@@ -31,8 +32,7 @@ def run_once(demos: str, run_dir: Path, seed: int, epochs: int | None, options: 
            "--run-dir", str(run_dir), *options]
     if epochs is not None:
         cmd += ["--epochs", str(epochs)]
-    if compiled:
-        cmd.append("--compile")
+    cmd.append("--compile" if compiled else "--no-compile")  # not the length's default
     start = time.perf_counter()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
     wall = time.perf_counter() - start
@@ -49,8 +49,10 @@ def main() -> None:
     parser.add_argument("demos")
     parser.add_argument("--epochs", type=int, default=None)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("options", nargs="*", help="more `dgail train` options (after --)")
-    args = parser.parse_args()
+    argv = sys.argv[1:]
+    cut = argv.index("--") if "--" in argv else len(argv)
+    args = parser.parse_args(argv[:cut])  # after --: more `dgail train` options
+    args.options = argv[cut + 1:]
     if not Path(args.demos).is_file():
         parser.error(f"{args.demos}: no such file")
     results = {}

@@ -68,9 +68,17 @@ held 90.8 % after 20 epochs and 89.0 % after 40 (seed 0; seed 1 90.4 % after 20)
 expert's 63.8 / 68.2 % after 20 and 62.8 / 68.0 % after 40 (seeds 0 / 1), where 50 epochs
 take 45-60 minutes on a 2-core CPU (docs/results/exp5-demo-quality, section 7.5)."""
 
-STAGES = ("inputs", "count", "data")
+COMPILE_EPOCHS = 20
+"""The off-policy methods' learning iteration runs compiled (`--compile`, dgail.fused) by default
+in runs of at least this many epochs, where a C++ compiler is found: on a 2-core AMD EPYC with
+AVX-512 a compiled epoch of the keyboard-style push file's defaults took 28.0 s against 34.0 s
+eager, the compilation ~13 s in epoch 0, so that 5 epochs already took 0.953x as long end to end
+and a 20-epoch run with the success bonus 0.96x beside another run (docs/results/bench, 11.5)."""
+
+STAGES = ("inputs", "count", "data", "length")
 """When a condition can be judged: from the arguments alone; once the number of demonstrations
-and the task are known; once the demonstrations are read."""
+and the task are known; once the demonstrations are read; once the run's length is known (every
+row above applied)."""
 
 
 def few_demos_below(method: str, task: str) -> int:
@@ -196,8 +204,31 @@ BONUS = When(f"on {', '.join(SUCCESS_REWARD_TASKS)} where {100 * FAILED_SHARE:.0
              f"the demonstrations miss their goal and they are not relabelled", "data", _bonus)
 SLOW = When(f"where the demonstrations' typical motion command is {100 * SLOW_COMMAND:.0f} % of "
             f"the arm's largest or less", "data", _slow)
-AFTER_BONUS = When("where it adds the success bonus", "data",
-                   lambda i: {} if "success_reward" in i.chosen else None)
+AFTER_BONUS = When("with the success bonus (chosen or given)", "data",
+                   lambda i: {} if (i.options.get("success_reward") or 0) > 0 else None)
+
+
+def run_length(i: Inputs) -> int | None:
+    """The epochs a run will train (given, or chosen by a row), or None where an early stop
+    decides it (dgail without --epochs or --preset)."""
+    if i.options.get("epochs") is not None:
+        return int(i.options["epochs"])
+    if i.options.get("until_success"):
+        return None
+    from dgail.loop import LoopConfig
+    return LoopConfig.epochs
+
+
+def _long(i: Inputs):
+    epochs = run_length(i)
+    if epochs is None or epochs < COMPILE_EPOCHS or str(i.options.get("device", "cpu")) != "cpu":
+        return None
+    from dgail.fused import cpp_compiler
+    return {"epochs": epochs, "compiler": cpp_compiler()} if cpp_compiler() else None
+
+
+LONG_RUN = When(f"in runs of {COMPILE_EPOCHS} epochs or more on the CPU, where a C++ compiler is "
+                f"found", "length", _long)
 
 
 @dataclass(frozen=True)
@@ -309,6 +340,11 @@ DEFAULTS: tuple[Default, ...] = (
             "#75-past-the-demonstrator-a-success-bonus-learnt-from-the-file---success-reward",
             "with the success bonus a run is on its plateau by epoch {value}: --epochs {value} "
             "(--epochs N: another length)"),
+    Default(OFF_POLICY, "compile_updates", True, LONG_RUN,
+            "docs/results/bench/README.md#116-the-learning-iteration-compiled---compile",
+            "{epochs} epochs: each learning iteration compiled with {compiler} (the compilation, "
+            "10 s to 2 min at the start, is repaid within a few epochs; --no-compile: eager)",
+            with_preset=True, clashes=("grad_penalty",), name="the compiled iteration"),
 )
 """The defaults `dgail train` chooses, in the order they are judged."""
 
@@ -475,6 +511,23 @@ def success_labels_note(inputs: Inputs) -> str | None:
     return (f"{figures['every']} {figures['n']} demonstrations miss their goal at the last step, "
             f"but every per-step success label (is_success) of the file is {label}: the "
             f"success bonus, the default there, needs both and is not added (docs/methods.md)")
+
+
+def eager_note(inputs: Inputs) -> str | None:
+    """A line where a run would be compiled by default (LONG_RUN) but no C++ compiler is found:
+    it runs eager, and the line says so and how to have it compiled."""
+    i = inputs
+    if i.method not in OFF_POLICY or i.options.get("compile_updates") is not None:
+        return None
+    epochs = run_length(i)
+    if epochs is None or epochs < COMPILE_EPOCHS or str(i.options.get("device", "cpu")) != "cpu":
+        return None
+    from dgail.fused import cpp_compiler
+    if cpp_compiler():
+        return None
+    return (f"{epochs} epochs would run the learning iteration compiled, but torch.compile finds "
+            f"no C++ compiler (g++ or clang++ on PATH, or $CXX): eager, each epoch slower "
+            f"(install one for --compile)")
 
 
 def value_text(row: Default) -> str:

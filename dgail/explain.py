@@ -104,7 +104,7 @@ def explain(plan: TrainingPlan) -> list[str]:
             continue
         n += 1
         value = _words(next(o for o in OPTIONS if o.name == c.option), c.value)
-        head = f"{flag_of(c.option)} {value}"
+        head = value if value.startswith("--") else f"{flag_of(c.option)} {value}"  # a switch
         reason = c.reason if c.said else f"{head}: {c.when} (not said as a training starts)"
         if not reason.startswith(head) and not reason.endswith(head):
             reason = f"{head}: {reason}"

@@ -1,4 +1,5 @@
-"""One learning iteration compiled whole (opt-in: `dgail train --compile`).
+"""One learning iteration compiled whole (`dgail train --compile`; by default in runs of 20
+epochs or more, where a C++ compiler is found: dgail.defaults.COMPILE_EPOCHS).
 
 The losses are not written here. DDPG's (dgail.offpolicy: `td_target`, `critic_loss`,
 `actor_loss` and its terms), the discriminator's (dgail.discriminator: `disc_step_loss`), the
@@ -23,6 +24,8 @@ tanh one.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import torch
 from torch.func import grad
 
@@ -31,6 +34,17 @@ from dgail.discriminator import disc_metrics, disc_step_loss, seen_action, with_
 from dgail.errors import DgailError
 from dgail.offpolicy import Nets, actor_loss, critic_loss, critic_metrics, td_target
 from dgail.success import success_loss, success_metrics
+
+
+@lru_cache(maxsize=1)
+def cpp_compiler() -> str | None:
+    """The C++ compiler torch.compile's CPU code generation would use (its own search: $CXX,
+    then g++ and clang++), or None where none is found."""
+    try:
+        from torch._inductor.cpp_builder import get_cpp_compiler
+        return get_cpp_compiler()
+    except Exception:  # no compiler found (or an inductor without the search): eager only
+        return None
 
 
 # ---------------------------------------------------------------- the networks, functionally

@@ -214,15 +214,19 @@ class Trainer:
         return batch
 
     def draw_pairs(self, n: int, batch_size: int, future_p: float, demo_batch: int,
-                   demo_p: float) -> tuple[list, list]:
+                   demo_p: float, extra: Callable[[], Any] | None = None) -> tuple[list, ...]:
         """The draws of n (exploration, demonstration) batch pairs, in the order n one-pair
         samples would draw them (exploration then demonstrations, pair after pair), so that a
-        cycle gathered at once keeps the random stream of sampling pair by pair."""
-        gen_draws, demo_draws = [], []
+        cycle gathered at once keeps the random stream of sampling pair by pair. With `extra`,
+        each pair draws one more thing after its demonstrations (a list of them is returned
+        third)."""
+        gen_draws, demo_draws, extra_draws = [], [], []
         for _ in range(n):
             gen_draws.append(self.replay.draw(batch_size, self.rng, future_p))
             demo_draws.append(self.demo_buffer.draw(demo_batch, self.rng, demo_p))
-        return gen_draws, demo_draws
+            if extra is not None:
+                extra_draws.append(extra())
+        return (gen_draws, demo_draws) if extra is None else (gen_draws, demo_draws, extra_draws)
 
     def collect(self, noise_eps: float, random_eps: float) -> dict[str, np.ndarray]:
         """One exploration episode per env, stored in the replay; returns the episodes."""

@@ -164,6 +164,9 @@ OPTIONS: tuple[Option, ...] = (
                             "that the success bonus's classifier judges successful (a growing "
                             "expert set; needs --success-reward; 0: off).", METHOD, "self_demos",
        DGAIL_CORE),
+    _o("self_demos_keep", int, "Draw --self-demos from the newest N episodes judged successful "
+                               "only (0: all still in the replay).", METHOD, "self_demos_keep",
+       DGAIL_CORE),
     _o("noise", float, "Gaussian exploration noise std.", METHOD, "noise_eps", OFF_POLICY),
     _o("random_eps", float, "P(uniform random action).", METHOD, "random_eps", OFF_POLICY),
     _o("reward_form", str, "D's reward: d, -log(1-d), logit or logit-std (standardised per "

@@ -13,7 +13,8 @@ from pathlib import Path
 from typing import Any, Callable
 
 import dgail.defaults as defaults
-from dgail.defaults import Choice, Inputs, apply, failed_demos_note, success_labels_note
+from dgail.defaults import (Choice, Inputs, apply, eager_note, failed_demos_note,
+                            success_labels_note)
 from dgail.methods import build_config, default_demos, default_demos_path, get_method, resume_plan
 from dgail.options import run_arguments
 from dgail.presets import preset_settings
@@ -154,6 +155,10 @@ def resolve_training(method: str = "dgail", demos: str | Path | None = None,
         note = success_labels_note(inputs)
         if note:
             choose(Choice(note))
+    apply("length", inputs, choose)  # the compiled iteration, once the length is known
+    note = eager_note(inputs)
+    if note:
+        choose(Choice(note))
     config = build_config(method, task, inputs.options, demos=str(demos) if demos else None,
                           preset=preset, n_demos=inputs.n_demos)
     say_chosen()

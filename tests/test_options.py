@@ -190,6 +190,33 @@ def test_explain_says_why_each_data_default_is_chosen(tmp_path, cli):
     given = cli("train", "--demos", keyboard, "--explain", "--success-reward", "0")
     assert "--success-reward 20" not in given.output
     assert re.search(r"^  success_reward +0\.0  <- given --success-reward$", given.output, re.M)
+    # the bonus's 20 epochs compile the iteration; so does the bonus when it is given
+    assert "--compile: 20 epochs:" in out and "loop.ddpg.compile_updates True <- [" in out
+    given = " ".join(cli("train", "--demos", keyboard, "--explain", "--success-reward", "10")
+                     .output.split())
+    assert "--epochs 20:" in given and "loop.ddpg.compile_updates True <- [" in given
+
+
+def test_long_runs_compile_where_a_compiler_is_found_and_say_so_where_not(demo_file, cli,
+                                                                          monkeypatch):
+    import dgail.fused
+
+    def compiled(*args):
+        out = " ".join(cli("train", "--demos", demo_file, "--explain", *args).output.split())
+        return re.search(r"loop\.ddpg\.compile_updates (True|False)", out).group(1), out
+
+    assert compiled("--epochs", "20")[0] == "True"
+    assert compiled("--epochs", "19")[0] == "False"
+    assert compiled("--preset", "paper-plus")[0] == "True"  # a preset's 50 epochs
+    assert compiled()[0] == "True"  # the success bonus's 20 epochs (the file has failures)
+    assert compiled("--success-reward", "0")[0] == "False"  # the early stop decides the length
+    value, out = compiled("--epochs", "30", "--no-compile")
+    assert value == "False" and "<- given --compile" in out
+    value, out = compiled("--epochs", "30", "--grad-penalty", "1")
+    assert value == "False" and "do not combine with the compiled iteration" in out
+    monkeypatch.setattr(dgail.fused, "cpp_compiler", lambda: None)
+    value, out = compiled("--epochs", "30")
+    assert value == "False" and "finds no C++ compiler" in out and "eager" in out
 
 
 def test_explain_of_a_preset_marks_its_fields(demo_file, cli):

@@ -156,6 +156,31 @@ def test_the_generators_episodes_judged_successful_join_the_demonstrations(tmp_p
         DGAILConfig(success_reward=1.0, self_demos=1.0)
 
 
+def test_self_demos_keep_draws_the_newest_judged_episodes_only(tmp_path, keyboard_file):
+    """`self_demos_keep`: of three episodes judged successful, the rows drawn as
+    self-demonstrations come from the newest two only; without the share it is refused."""
+    demos = read_demos(keyboard_file)
+    trainer = _trainer(tmp_path, demos, success_reward=10.0, success_inputs="goals",
+                       self_demos=0.25, self_demos_keep=2)
+    trainer.replay.store(dict(trainer.demo_buffer.data))
+    won = int(np.flatnonzero(demos.success)[0])
+    episode = {k: v[[won, won, won]].copy() for k, v in demos.episode_arrays().items()}
+    trainer.replay.store(episode)
+    first = trainer.replay.total_stored - 3
+    trainer.self_demo_ids = [first, first + 1, first + 2]  # as judge() numbers them
+    positions = trainer.self_demo_positions()
+    assert trainer.self_demo_ids == [first + 1, first + 2]
+    assert sorted(positions.tolist()) == [(first + i) % trainer.replay.capacity for i in (1, 2)]
+    _, demo_draws, own = trainer.draw_with_own(5, positions)
+    drawn = {int(e) for d in own for e in d.ep}
+    assert drawn <= set(positions.tolist()) and len(drawn) == 2
+    assert all(len(d.ep) == trainer.demo_batch - trainer.self_rows for d in demo_draws)
+    with pytest.raises(DgailError, match="needs self_demos > 0"):
+        DGAILConfig(success_reward=1.0, self_demos_keep=5).resolved()
+    with pytest.raises(DgailError, match="self_demos_keep is a number of episodes"):
+        DGAILConfig(success_reward=1.0, self_demos=0.25, self_demos_keep=-1)
+
+
 def test_without_the_bonus_nothing_is_learnt_or_added(tmp_path, keyboard_file):
     trainer = _trainer(tmp_path, read_demos(keyboard_file))
     assert trainer.success is None

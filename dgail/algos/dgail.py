@@ -148,6 +148,9 @@ class DGAILConfig:
     side, the critic's demonstration rows and the BC and IM rows (Goal-SAGAIL's growing
     demonstration set, the classifier standing in for the task's success test); C itself
     learns from the file's rows only. Needs success_reward > 0. 0 = off."""
+    self_demos_keep: int = 0
+    """Draw the self-demonstrations from the newest N episodes judged successful only (a set
+    that moves with the policy instead of growing with the run); 0 = all still in the replay."""
     num_demos: int | None = None
     """Use only the first N demonstration episodes (None: all)."""
     demos: str | None = None
@@ -179,6 +182,9 @@ class DGAILConfig:
         if not 0.0 <= self.self_demos < 1.0:
             raise DgailError(f"self_demos is a share of the demonstration batch, in [0, 1), "
                              f"not {self.self_demos}")
+        if self.self_demos_keep < 0:
+            raise DgailError(f"self_demos_keep is a number of episodes, >= 0 (0: all), not "
+                             f"{self.self_demos_keep}")
         if self.success_inputs not in SUCCESS_INPUTS:
             raise DgailError(f"success_inputs must be one of {SUCCESS_INPUTS}, "
                              f"not {self.success_inputs!r}")
@@ -197,6 +203,9 @@ class DGAILConfig:
         if self.self_demos > 0 and self.success_reward <= 0:
             raise DgailError("self_demos judges the generator's episodes with the success "
                              "classifier: it needs success_reward > 0")
+        if self.self_demos_keep and not self.self_demos:
+            raise DgailError("self_demos_keep bounds the self-demonstrations: it needs "
+                             "self_demos > 0")
         ddpg = self.loop.ddpg
         if ddpg.target_clip is None:
             lo, hi = self.disc.return_range(ddpg.gamma)
@@ -317,9 +326,12 @@ class DGAIL(Trainer):
 
     def self_demo_positions(self) -> np.ndarray:
         """The replay rows of the self-demonstrations still in the replay (the oldest leave it
-        as the ring buffer overwrites them, and the list with them)."""
+        as the ring buffer overwrites them, and the list with them), the newest
+        self_demos_keep of them where that is set."""
         oldest = self.replay.total_stored - len(self.replay)
         self.self_demo_ids = [i for i in self.self_demo_ids if i >= oldest]
+        if self.config.self_demos_keep:  # the newest ones only
+            self.self_demo_ids = self.self_demo_ids[-self.config.self_demos_keep:]
         return np.asarray(self.self_demo_ids, np.int64) % self.replay.capacity
 
     def sample_batches(self, n: int) -> list[tuple[dict, dict]]:
@@ -361,16 +373,15 @@ class DGAIL(Trainer):
     def draw_with_own(self, n: int, positions: np.ndarray) -> tuple[list, list, list]:
         """draw_pairs with each demonstration batch's last self_rows rows drawn from the
         self-demonstrations' replay rows (uniform episode, uniform step, no relabelling)."""
-        cfg, horizon = self.config, self.replay.horizon
-        gen_draws, demo_draws, own_draws = [], [], []
-        for _ in range(n):
-            gen_draws.append(self.replay.draw(cfg.batch_size, self.rng, cfg.gen_relabel))
-            demo_draws.append(self.demo_buffer.draw(self.demo_batch - self.self_rows, self.rng,
-                                                    cfg.demo_relabel))
-            ep = positions[self.rng.integers(0, len(positions), size=self.self_rows)]
-            t = self.rng.integers(0, horizon, size=self.self_rows)
-            own_draws.append(Draw(ep, t, np.zeros(self.self_rows, bool), t + 1))
-        return gen_draws, demo_draws, own_draws
+        cfg, horizon, rows = self.config, self.replay.horizon, self.self_rows
+
+        def own() -> Draw:
+            ep = positions[self.rng.integers(0, len(positions), size=rows)]
+            t = self.rng.integers(0, horizon, size=rows)
+            return Draw(ep, t, np.zeros(rows, bool), t + 1)
+
+        return self.draw_pairs(n, cfg.batch_size, cfg.gen_relabel, self.demo_batch - rows,
+                               cfg.demo_relabel, extra=own)
 
     @staticmethod
     def joined(gen: dict, demo: dict) -> dict:
