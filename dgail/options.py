@@ -208,8 +208,8 @@ OPTIONS: tuple[Option, ...] = (
                        "processes leave free, re-measured as it runs).", PERFORMANCE,
        "loop.threads"),
     _o("workers", int, "Processes stepping the envs.", PERFORMANCE, "loop.workers"),
-    _o("compile_updates", bool, "Each learning iteration as one torch.compile graph (~1 min of "
-                                "compilation at start).", PERFORMANCE, "loop.ddpg.compile_updates",
+    _o("compile_updates", bool, "Each learning iteration as one torch.compile graph (10 s to 2 "
+                                "min of compilation at the start).", PERFORMANCE, "loop.ddpg.compile_updates",
        OFF_POLICY, flag="--compile/--no-compile"),
     _o("matmul_dtype", str, "float32, bfloat16, or auto.", PERFORMANCE, "loop.ddpg.matmul_dtype",
        OFF_POLICY),
