@@ -448,8 +448,8 @@ def test_the_train_help_states_the_success_bonus_defaults_as_the_table_has_them(
     from dgail_cli.app import app
 
     helps = {p.name: p.help for p in typer.main.get_command(app).commands["train"].params}
-    assert f"Default: 50; dgail where it adds the success bonus: {SUCCESS_BONUS_EPOCHS}." \
-        in helps["epochs"]
+    assert f"Default: 50; dgail with the success bonus (chosen or given): " \
+        f"{SUCCESS_BONUS_EPOCHS}." in helps["epochs"]
     assert f"Default: 0 (dgail, ddpg-gail); dgail on push where {100 * FAILED_SHARE:.0f} % or " \
         f"more of the demonstrations miss their goal" in helps["success_reward"]
     assert helps["success_reward"].endswith(f": {SUCCESS_BONUS:g}.")
