@@ -73,7 +73,7 @@ COMPILE_EPOCHS = 20
 in runs of at least this many epochs, where a C++ compiler is found: on a 2-core AMD EPYC with
 AVX-512 a compiled epoch of the keyboard-style push file's defaults took 28.0 s against 34.0 s
 eager, the compilation ~13 s in epoch 0, so that 5 epochs already took 0.953x as long end to end
-and a 20-epoch run with the success bonus 0.96x beside another run (docs/results/bench, 11.5)."""
+and a 20-epoch run with the success bonus 0.96x beside another run (docs/results/bench, 11.6)."""
 
 STAGES = ("inputs", "count", "data", "length")
 """When a condition can be judged: from the arguments alone; once the number of demonstrations
@@ -219,12 +219,21 @@ def run_length(i: Inputs) -> int | None:
     return LoopConfig.epochs
 
 
-def _long(i: Inputs):
+def _long_on_cpu(i: Inputs) -> int | None:
+    """The run's epochs where it is COMPILE_EPOCHS or more on the CPU, else None."""
     epochs = run_length(i)
     if epochs is None or epochs < COMPILE_EPOCHS or str(i.options.get("device", "cpu")) != "cpu":
         return None
+    return epochs
+
+
+def _long(i: Inputs):
+    epochs = _long_on_cpu(i)
+    if epochs is None:
+        return None
     from dgail.fused import cpp_compiler
-    return {"epochs": epochs, "compiler": cpp_compiler()} if cpp_compiler() else None
+    compiler = cpp_compiler()
+    return {"epochs": epochs, "compiler": compiler} if compiler else None
 
 
 LONG_RUN = When(f"in runs of {COMPILE_EPOCHS} epochs or more on the CPU, where a C++ compiler is "
@@ -519,8 +528,8 @@ def eager_note(inputs: Inputs) -> str | None:
     i = inputs
     if i.method not in OFF_POLICY or i.options.get("compile_updates") is not None:
         return None
-    epochs = run_length(i)
-    if epochs is None or epochs < COMPILE_EPOCHS or str(i.options.get("device", "cpu")) != "cpu":
+    epochs = _long_on_cpu(i)
+    if epochs is None:
         return None
     from dgail.fused import cpp_compiler
     if cpp_compiler():
